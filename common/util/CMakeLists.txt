@@ -1,0 +1,12 @@
+avdrl_add_library(avdrl_util
+  SOURCES
+    csv.cc
+    files.cc
+    proto_io.cc
+  PUBLIC_DEPS
+    avdrl_proto
+    absl::status
+    absl::statusor
+    absl::strings
+    absl::str_format
+)

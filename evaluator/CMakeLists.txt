@@ -1,0 +1,1 @@
+# evaluator/: filled in by later issues.
