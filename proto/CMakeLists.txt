@@ -4,9 +4,15 @@
 set(AVDRL_PROTO_OUT ${PROJECT_BINARY_DIR}/proto)
 file(MAKE_DIRECTORY ${AVDRL_PROTO_OUT})
 
-add_library(avdrl_proto STATIC
-  sim.proto
-)
+# The schema files, in dependency order. Files not written yet are skipped.
+set(AVDRL_PROTO_FILES sim.proto)
+foreach(f model.proto train.proto run.proto checkpoint.proto wire.proto eval.proto)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${f})
+    list(APPEND AVDRL_PROTO_FILES ${f})
+  endif()
+endforeach()
+
+add_library(avdrl_proto STATIC ${AVDRL_PROTO_FILES})
 protobuf_generate(TARGET avdrl_proto LANGUAGE cpp PROTOC_OUT_DIR ${AVDRL_PROTO_OUT})
 target_include_directories(avdrl_proto PUBLIC ${PROJECT_BINARY_DIR} ${AVDRL_PROTO_OUT})
 target_link_libraries(avdrl_proto PUBLIC protobuf::libprotobuf)
