@@ -41,7 +41,7 @@ endfunction()
 function(avdrl_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gmock GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE AVDRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              AVDRL_BINARY_DIR="${PROJECT_BINARY_DIR}")
   avdrl_target_defaults(${name})

@@ -7,7 +7,12 @@ states.csv, the trajectory highway-env produces for that scene and action sequen
 that holds the highway_env package) and numpy; gymnasium is not needed: the script drives
 highway-env's Road, Vehicle and IDMVehicle classes with AbstractEnv._simulate's loop.
 
-Usage: highway_env_reference.py --out DIR [--scenes N] [--seed S]
+Usage: highway_env_reference.py --out DIR [--scenes N] [--seed S] [--steps T] [--stride K]
+
+On x86-64 machines with AVX-512, numpy evaluates float64 sin, cos, tan, arctan, arcsin, exp and
+power with its own SIMD routines, which differ from the C library's in the last bit. To obtain
+references bit-comparable with a C++ build, run with those disabled:
+  NPY_DISABLE_CPU_FEATURES="AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL"
 """
 import argparse
 import os
@@ -83,7 +88,7 @@ def write_scenario(path, lanes, ego, npcs, npc_collisions):
                        v["timer"], v["target_lane"]))
 
 
-def simulate(hw, lanes, ego, npcs, actions, npc_collisions, out):
+def simulate(hw, lanes, ego, npcs, actions, npc_collisions, out, stride=1):
     import numpy as np
     utils, Road, RoadNetwork, IDMVehicle, Vehicle = hw
     road = Road(network=RoadNetwork.straight_road_network(lanes, speed_limit=30),
@@ -101,6 +106,8 @@ def simulate(hw, lanes, ego, npcs, actions, npc_collisions, out):
     frames = int(sim_f // pol_f)
 
     def dump(substep):
+        if substep % stride:
+            return
         for i, v in enumerate(road.vehicles):
             out.write("%d,%d,%r,%r,%r,%r,%d,%d\n" % (
                 substep, i, float(v.position[0]), float(v.position[1]), float(v.heading),
@@ -127,6 +134,8 @@ def main():
     ap.add_argument("--scenes", type=int, default=6)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--steps", type=int, default=60)
+    ap.add_argument("--stride", type=int, default=1,
+                    help="write every k-th sub-step only (smaller files)")
     args = ap.parse_args()
     src = os.environ.get("HIGHWAY_ENV_SRC")
     if not src:
@@ -147,7 +156,7 @@ def main():
             for a in actions:
                 f.write("%r,%r\n" % a)
         with open(os.path.join(d, "states.csv"), "w") as f:
-            simulate(hw, lanes, ego, npcs, actions, npc_collisions, f)
+            simulate(hw, lanes, ego, npcs, actions, npc_collisions, f, args.stride)
         print(f"{d}: {len(npcs) + 1} vehicles, {lanes} lanes", file=sys.stderr)
 
 

@@ -1,0 +1,8 @@
+foreach(t pymath params traffic spawn observation env vec_env replay)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}_test.cc)
+    avdrl_add_test(sim_${t}_test SOURCES ${t}_test.cc DEPS avdrl_sim)
+  endif()
+endforeach()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_bench.cc)
+  avdrl_add_benchmark(sim_bench SOURCES sim_bench.cc DEPS avdrl_sim)
+endif()
