@@ -1,0 +1,68 @@
+#include "common/util/files.h"
+
+#include <filesystem>
+
+#include "common/util/proto_io.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "proto/sim.pb.h"
+
+namespace avdrl {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string TempDir() {
+  std::string tmpl = (std::filesystem::temp_directory_path() / "avdrl_files_XXXXXX").string();
+  return mkdtemp(tmpl.data());
+}
+
+TEST(Files, AtomicWriteReplacesTheWholeFileAndLeavesNoTemporaries) {
+  const std::string dir = TempDir();
+  const std::string path = dir + "/f.txt";
+  ASSERT_TRUE(WriteFileAtomic(path, "first").ok());
+  ASSERT_TRUE(WriteFileAtomic(path, "second, longer").ok());
+  EXPECT_EQ(*ReadFile(path), "second, longer");
+  int entries = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    (void)e;
+    ++entries;
+  }
+  EXPECT_EQ(entries, 1);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Files, ErrorsNameThePath) {
+  EXPECT_EQ(ReadFile("/nonexistent/x").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(ReadFile("/tmp").status().message(), HasSubstr("is a directory"));
+  EXPECT_THAT(WriteFileAtomic("/nonexistent/dir/x", "a").message(), HasSubstr("/nonexistent/dir/x"));
+}
+
+TEST(ProtoIo, TextRoundTripAndUnknownFieldsAreErrors) {
+  const std::string dir = TempDir();
+  proto::SimConfig c;
+  c.set_lanes_count(3);
+  ASSERT_TRUE(WriteTextProtoFile(dir + "/c.pbtxt", c).ok());
+  proto::SimConfig back;
+  ASSERT_TRUE(ReadTextProtoFile(dir + "/c.pbtxt", &back).ok());
+  EXPECT_EQ(back.lanes_count(), 3);
+  const absl::Status st = ParseTextProto("lanes_count: 3\nlane_count: 2\n", "my.pbtxt", &back);
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(st.message(), HasSubstr("my.pbtxt"));
+  EXPECT_THAT(st.message(), HasSubstr("line 2"));
+  EXPECT_THAT(st.message(), HasSubstr("lane_count"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ProtoIo, CorruptBinaryFileIsDataLoss) {
+  const std::string dir = TempDir();
+  ASSERT_TRUE(WriteFileAtomic(dir + "/bad.pb", std::string("\xff\xff\xff\xff", 4)).ok());
+  proto::SimConfig c;
+  const absl::Status st = ReadBinaryProtoFile(dir + "/bad.pb", &c);
+  EXPECT_EQ(st.code(), absl::StatusCode::kDataLoss);
+  EXPECT_THAT(st.message(), HasSubstr("bad.pb"));
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace avdrl
