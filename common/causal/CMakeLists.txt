@@ -1,0 +1,24 @@
+# avdrl_causal: ICD and TS-ICD (causality-lab's algorithms), CI tests, PAG output and the causal command.
+avdrl_add_library(avdrl_causal
+  SOURCES
+    causal_command.cc
+    ci_test.cc
+    correlation.cc
+    dsep_oracle.cc
+    icd.cc
+    orientation.cc
+    pag.cc
+    pag_format.cc
+    pds_tree.cc
+    ts_icd.cc
+  PUBLIC_DEPS
+    Eigen3::Eigen
+    absl::flat_hash_map
+    absl::span
+    absl::status
+    absl::statusor
+    absl::strings
+    absl::str_format
+  PRIVATE_DEPS
+    avdrl_util
+)

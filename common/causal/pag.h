@@ -1,0 +1,96 @@
+// Partial ancestral graphs (PAGs): a mixed graph that stores the mark at each end of every edge.
+//
+// A PAG over nodes 0..n-1 has at most one edge between two nodes, and each edge carries one mark at
+// each end: a circle (undetermined), an arrowhead or a tail. The six edge types are o-o, o--, o->,
+// -->, <-> and ---. The adjacency-matrix export follows R pcalg's `amat.pag` convention, which is
+// also causality-lab's `PAG.get_adj_mat()`: M(i, j) is the mark at node j on the edge i-j, with
+// 0 = no edge, 1 = circle, 2 = arrowhead, 3 = tail. So M(i, j) = 2 and M(j, i) = 3 is i --> j.
+//
+// Thread safety: a const Pag may be read from several threads; mutation needs external locking.
+#ifndef AVDRL_COMMON_CAUSAL_PAG_H_
+#define AVDRL_COMMON_CAUSAL_PAG_H_
+
+#include <cstdint>
+#include <vector>
+
+#include "Eigen/Core"
+#include "absl/status/statusor.h"
+
+namespace avdrl::causal {
+
+// The mark at one end of an edge. The numeric values are the adjacency-matrix codes.
+enum class Mark : std::uint8_t {
+  kNone = 0,    // no edge
+  kCircle = 1,  // o: undetermined
+  kArrow = 2,   // >: arrowhead (this end is not an ancestor of the other end)
+  kTail = 3,    // -: tail (this end is an ancestor of the other end)
+};
+
+class Pag {
+ public:
+  // A graph with `num_nodes` nodes and no edges. REQUIRES: num_nodes >= 0.
+  explicit Pag(int num_nodes);
+
+  // The complete graph with `mark` at both ends of every edge. REQUIRES: mark != kNone.
+  static Pag Complete(int num_nodes, Mark mark);
+
+  // Builds a PAG from the M(i, j) = mark-at-j encoding. InvalidArgument if the matrix is not square,
+  // holds a code outside 0..3, has a non-zero diagonal, or has an edge with a mark at only one end.
+  static absl::StatusOr<Pag> FromAdjacencyMatrix(const Eigen::MatrixXi& matrix);
+
+  int num_nodes() const { return n_; }
+
+  // REQUIRES (all node arguments below): 0 <= node < num_nodes().
+  bool Adjacent(int u, int v) const { return marks_[Index(u, v)] != Mark::kNone; }
+
+  // The mark at v on the edge u-v, or kNone when u and v are not adjacent.
+  Mark MarkAt(int u, int v) const { return marks_[Index(u, v)]; }
+
+  // True when u-v exists with `at_u` at u and `at_v` at v.
+  bool IsEdge(int u, int v, Mark at_u, Mark at_v) const {
+    return MarkAt(v, u) == at_u && MarkAt(u, v) == at_v;
+  }
+
+  // u --> v: a tail at u and an arrowhead at v.
+  bool IsParent(int u, int v) const { return IsEdge(u, v, Mark::kTail, Mark::kArrow); }
+
+  // u is a possible parent of v: adjacent, no arrowhead at u and no tail at v.
+  bool IsPossibleParent(int u, int v) const {
+    return u != v && Adjacent(u, v) && MarkAt(v, u) != Mark::kArrow && MarkAt(u, v) != Mark::kTail;
+  }
+
+  // REQUIRES: u != v, not Adjacent(u, v), neither mark kNone.
+  void AddEdge(int u, int v, Mark at_u, Mark at_v);
+
+  // Removes u-v if it exists.
+  void RemoveEdge(int u, int v);
+
+  // Sets the mark at v on the existing edge u-v. REQUIRES: Adjacent(u, v), mark != kNone.
+  void SetMark(int u, int v, Mark at_v);
+
+  // Every existing edge gets `mark` at both ends. REQUIRES: mark != kNone.
+  void ResetMarks(Mark mark);
+
+  // Nodes adjacent to v, ascending.
+  std::vector<int> Neighbors(int v) const;
+
+  // Nodes u adjacent to v whose edge u-v has `mark` at v, ascending.
+  std::vector<int> NodesWithMarkAt(int v, Mark mark) const;
+
+  int NumEdges() const;
+
+  // M(i, j) = code of the mark at j on i-j (num_nodes x num_nodes).
+  Eigen::MatrixXi AdjacencyMatrix() const;
+
+  bool operator==(const Pag& other) const = default;
+
+ private:
+  int Index(int u, int v) const { return u * n_ + v; }
+
+  int n_;
+  std::vector<Mark> marks_;  // (n x n) row-major: marks_[u * n + v] = mark at v on u-v
+};
+
+}  // namespace avdrl::causal
+
+#endif  // AVDRL_COMMON_CAUSAL_PAG_H_
