@@ -1,0 +1,15 @@
+avdrl_add_library(avdrl_service
+  SOURCES
+    chunk.cc
+    control_client.cc
+    endpoint.cc
+    messages.cc
+  PUBLIC_DEPS
+    avdrl_proto
+    avdrl_util
+    cppzmq
+    absl::status
+    absl::statusor
+    absl::strings
+    spdlog::spdlog
+)

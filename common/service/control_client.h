@@ -1,0 +1,51 @@
+// ControlClient: request/reply over the learner's control socket (DEALER -> ROUTER) with a deadline
+// on every request. Used by actors, the evaluator and `avdrl-learner status`.
+//
+// Lazy Pirate: a request that times out closes and reopens the socket, so a reply that arrives late
+// can never be taken for the answer to a later request, and nothing queued for a dead learner is
+// replayed when it returns. Replies are matched by request id; others are discarded.
+// Not thread-safe: one thread per client.
+#ifndef AVDRL_COMMON_SERVICE_CONTROL_CLIENT_H_
+#define AVDRL_COMMON_SERVICE_CONTROL_CLIENT_H_
+
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "proto/wire.pb.h"
+#include "zmq.hpp"
+
+namespace avdrl::service {
+
+class ControlClient {
+ public:
+  // Sets options (e.g. CURVE keys) on every new socket before it connects.
+  using SocketSetup = std::function<void(zmq::socket_t&)>;
+
+  // `context` must outlive the client. `endpoint` is the learner's control socket.
+  ControlClient(zmq::context_t* context, std::string endpoint, SocketSetup setup = nullptr);
+
+  // Sends `request` (protocol and request id are filled in) and waits for its reply until
+  // `timeout`. DeadlineExceeded on timeout (naming the endpoint), Unavailable if the message could
+  // not be sent, InvalidArgument/FailedPrecondition if the reply does not parse / has another
+  // protocol version. An Error reply is returned as an Envelope, not as a failed status.
+  absl::StatusOr<proto::Envelope> Request(proto::Envelope request,
+                                          std::chrono::milliseconds timeout);
+
+  const std::string& endpoint() const { return endpoint_; }
+
+ private:
+  void Reconnect();
+
+  zmq::context_t* context_;
+  std::string endpoint_;
+  SocketSetup setup_;
+  std::unique_ptr<zmq::socket_t> socket_;
+  uint64_t next_request_id_ = 1;
+};
+
+}  // namespace avdrl::service
+
+#endif  // AVDRL_COMMON_SERVICE_CONTROL_CLIENT_H_

@@ -1,0 +1,37 @@
+// ZeroMQ TCP endpoints ("tcp://HOST:PORT") and the socket options every avdrl socket shares.
+#ifndef AVDRL_COMMON_SERVICE_ENDPOINT_H_
+#define AVDRL_COMMON_SERVICE_ENDPOINT_H_
+
+#include <chrono>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "zmq.hpp"
+
+namespace avdrl::service {
+
+struct Endpoint {
+  std::string host;  // a name, an IPv4 address, or "*" (bind only)
+  int port = 0;      // 1..65535, or 0 for "any free port" (bind only, written "*")
+
+  std::string ToString() const;  // tcp://host:port
+  // Loopback hosts: localhost, 127.x.y.z, ::1.
+  bool IsLoopback() const;
+};
+
+// Parses "tcp://HOST:PORT" (PORT may be "*" when `allow_wildcard_port`). InvalidArgument otherwise,
+// naming the text and what is wrong.
+absl::StatusOr<Endpoint> ParseEndpoint(const std::string& text, bool allow_wildcard_port = false);
+
+// The same host with another port: how an actor reaches the learner's other sockets.
+inline Endpoint WithPort(const Endpoint& e, int port) { return Endpoint{e.host, port}; }
+
+// The port a socket actually bound (after binding "tcp://host:*"), from ZMQ_LAST_ENDPOINT.
+int BoundPort(const zmq::socket_t& socket);
+
+// Bounded linger so that closing a socket never hangs on an unreachable peer.
+void SetLinger(zmq::socket_t& socket, std::chrono::milliseconds linger);
+
+}  // namespace avdrl::service
+
+#endif  // AVDRL_COMMON_SERVICE_ENDPOINT_H_

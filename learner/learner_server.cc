@@ -1,0 +1,324 @@
+#include "learner/learner_server.h"
+
+#include <unistd.h>
+
+#include "absl/strings/str_cat.h"
+#include "common/service/chunk.h"
+#include "common/service/endpoint.h"
+#include "spdlog/spdlog.h"
+
+namespace avdrl::learner {
+namespace {
+
+using service::Reject;
+
+// How long one poll waits: bounds the delay of a publication and of shutdown.
+constexpr std::chrono::milliseconds kPollTimeout{5};
+// Messages handled per socket per loop iteration, so one busy socket cannot starve the other.
+constexpr int kBurst = 32;
+
+}  // namespace
+
+ServerOptions ServerOptions::FromConfig(const proto::LearnerConfig& c) {
+  ServerOptions o;
+  o.trajectory_bind = c.trajectory_bind();
+  o.weights_bind = c.weights_bind();
+  o.control_bind = c.control_bind();
+  o.max_message_bytes = static_cast<int64_t>(c.max_message_mb()) << 20;
+  o.receive_hwm = c.receive_hwm();
+  o.chunk_queue = c.chunk_queue();
+  o.linger = std::chrono::milliseconds(static_cast<int64_t>(c.linger_s() * 1000));
+  o.chunk_steps = c.chunk_steps();
+  return o;
+}
+
+LearnerServer::LearnerServer(zmq::context_t* context, LearnerState* state, ServerOptions options)
+    : context_(context), state_(state), options_(std::move(options)) {}
+
+LearnerServer::~LearnerServer() { Stop(); }
+
+absl::Status LearnerServer::Start() {
+  auto make = [&](zmq::socket_type type, const std::string& addr,
+                  std::unique_ptr<zmq::socket_t>* out, int* port) -> absl::Status {
+    auto s = std::make_unique<zmq::socket_t>(*context_, type);
+    service::SetLinger(*s, options_.linger);
+    s->set(zmq::sockopt::maxmsgsize, options_.max_message_bytes);
+    if (options_.socket_setup) options_.socket_setup(*s);
+    try {
+      s->bind(addr);
+    } catch (const zmq::error_t& e) {
+      return absl::UnavailableError(absl::StrCat("cannot bind ", addr, ": ", e.what()));
+    }
+    *port = service::BoundPort(*s);
+    *out = std::move(s);
+    return absl::OkStatus();
+  };
+  if (absl::Status st = make(zmq::socket_type::pull, options_.trajectory_bind, &pull_, &trajectory_port_);
+      !st.ok()) {
+    return st;
+  }
+  pull_->set(zmq::sockopt::rcvhwm, options_.receive_hwm);
+  if (absl::Status st = make(zmq::socket_type::pub, options_.weights_bind, &pub_, &weights_port_);
+      !st.ok()) {
+    return st;
+  }
+  if (absl::Status st = make(zmq::socket_type::router, options_.control_bind, &router_, &control_port_);
+      !st.ok()) {
+    return st;
+  }
+  // Replies to a vanished peer are dropped by ROUTER; that is what we want (it will retry).
+  thread_ = std::thread([this] { Run(); });
+  return absl::OkStatus();
+}
+
+void LearnerServer::Stop() {
+  stop_ = true;
+  if (thread_.joinable()) thread_.join();
+  for (auto* s : {&pull_, &pub_, &router_}) {
+    if (*s) (*s)->close();
+    s->reset();
+  }
+}
+
+void LearnerServer::Reply(const zmq::message_t& routing_id, const proto::Envelope& reply) {
+  zmq::message_t id(routing_id.data(), routing_id.size());
+  zmq::message_t body = service::ToMessage(reply);
+  router_->send(id, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+  router_->send(body, zmq::send_flags::dontwait);
+}
+
+void LearnerServer::PublishIfNew() {
+  std::string bytes;
+  {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    if (state_->publish_seq == published_seq_) return;
+    published_seq_ = state_->publish_seq;
+    state_->weights.SerializeToString(&bytes);
+  }
+  zmq::message_t msg(bytes.data(), bytes.size());
+  pub_->send(msg, zmq::send_flags::dontwait);
+}
+
+void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& body) {
+  absl::StatusOr<proto::Envelope> req = service::ParseEnvelope(body.data(), body.size());
+  const auto now = Clock::now();
+  if (!req.ok()) {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    const bool protocol = req.status().code() == absl::StatusCode::kFailedPrecondition;
+    state_->CountReject(protocol ? Reject::kProtocol : Reject::kParse);
+    spdlog::warn("control: rejected a message ({} bytes): {}", body.size(),
+                 std::string(req.status().message()));
+    if (protocol) {
+      Reply(routing_id, service::MakeError(0, proto::Error::PROTOCOL_MISMATCH,
+                                           std::string(req.status().message())));
+    }
+    return;
+  }
+  proto::Envelope reply;
+  reply.set_protocol(service::kProtocolVersion);
+  reply.set_request_id(req->request_id());
+  std::unique_lock<std::mutex> lock(state_->mu);
+  switch (req->body_case()) {
+    case proto::Envelope::kHello: {
+      absl::StatusOr<const ActorInfo*> a = state_->registry.Register(req->hello(), now);
+      if (!a.ok()) {
+        reply = service::MakeError(req->request_id(), proto::Error::NO_FREE_ENVS,
+                                   std::string(a.status().message()));
+        spdlog::warn("control: refused actor from {} (pid {}): {}", req->hello().hostname(),
+                     req->hello().pid(), std::string(a.status().message()));
+        break;
+      }
+      proto::Welcome* w = reply.mutable_welcome();
+      w->set_actor_id((*a)->id);
+      *w->mutable_config() = state_->config;
+      w->set_env_begin((*a)->env_begin);
+      w->set_num_envs((*a)->num_envs);
+      w->set_current_version(state_->weights.version());
+      w->set_trajectory_port(trajectory_port_);
+      w->set_weights_port(weights_port_);
+      w->set_next_sequence(static_cast<uint64_t>((*a)->last_sequence + 1));
+      if (state_->expert) *w->mutable_expert() = *state_->expert;
+      state_->events.push_back({LearnerEvent::kActorJoined, (*a)->id, {}});
+      state_->events_cv.notify_all();
+      spdlog::info("actor {} joined from {} (pid {}): envs [{}, {})", (*a)->id, (*a)->hostname,
+                   (*a)->pid, (*a)->env_begin, (*a)->env_begin + (*a)->num_envs);
+      break;
+    }
+    case proto::Envelope::kHeartbeat: {
+      const proto::Heartbeat& hb = req->heartbeat();
+      ActorInfo* a = state_->registry.FindMutable(hb.actor_id());
+      if (a == nullptr) {
+        state_->CountReject(Reject::kUnknownActor);
+        reply = service::MakeError(req->request_id(), proto::Error::UNKNOWN_ACTOR,
+                                   absl::StrCat("actor ", hb.actor_id(), " is not registered"));
+        break;
+      }
+      a->last_seen = now;
+      a->version = hb.current_version();
+      a->env_steps = hb.env_steps();
+      a->steps_per_s = hb.steps_per_s();
+      proto::Heartbeat* out = reply.mutable_heartbeat();
+      out->set_actor_id(hb.actor_id());
+      out->set_current_version(state_->weights.version());
+      break;
+    }
+    case proto::Envelope::kGetWeights:
+      *reply.mutable_weights() = state_->weights;
+      break;
+    case proto::Envelope::kGetStatus: {
+      proto::Status* st = reply.mutable_status();
+      *st = state_->status;
+      st->set_actors_alive(state_->registry.alive_count());
+      for (const auto& [id, a] : state_->registry.alive()) {
+        proto::ActorStatus* as = st->add_actors();
+        as->set_actor_id(id);
+        as->set_hostname(a.hostname);
+        as->set_env_begin(a.env_begin);
+        as->set_num_envs(a.num_envs);
+        as->set_alive(true);
+        as->set_last_heartbeat_age_s(std::chrono::duration<double>(now - a.last_seen).count());
+        as->set_version(a.version);
+        as->set_steps_per_s(a.steps_per_s);
+      }
+      for (int r = 0; r < service::kNumRejects; ++r) {
+        (*st->mutable_rejected())[service::RejectName(static_cast<Reject>(r))] = state_->rejected[r];
+      }
+      break;
+    }
+    case proto::Envelope::kGetCheckpoint: {
+      const int64_t version = req->get_checkpoint().has_version() ? req->get_checkpoint().version() : -1;
+      lock.unlock();  // reading a checkpoint file does not need the state
+      absl::StatusOr<proto::CheckpointReply> ck =
+          options_.load_checkpoint ? options_.load_checkpoint(version)
+                                   : absl::NotFoundError("this learner serves no checkpoints");
+      if (ck.ok()) {
+        *reply.mutable_checkpoint() = std::move(*ck);
+      } else {
+        reply = service::MakeError(req->request_id(), proto::Error::NOT_FOUND,
+                                   std::string(ck.status().message()));
+      }
+      lock.lock();
+      break;
+    }
+    default:
+      state_->CountReject(Reject::kBadRequest);
+      reply = service::MakeError(req->request_id(), proto::Error::BAD_REQUEST,
+                                 "unexpected control message");
+      break;
+  }
+  lock.unlock();
+  Reply(routing_id, reply);
+}
+
+void LearnerServer::HandleChunk(zmq::message_t& body) {
+  LearnerEvent ev;
+  ev.kind = LearnerEvent::kChunk;
+  proto::TrajectoryChunk& c = ev.chunk;
+  auto reject = [&](Reject r, const std::string& why) {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    state_->CountReject(r);
+    spdlog::warn("trajectory: rejected a chunk from actor {} (seq {}): {}: {}", c.actor_id(),
+                 c.sequence(), service::RejectName(r), why);
+  };
+  if (!c.ParseFromArray(body.data(), static_cast<int>(body.size()))) {
+    reject(Reject::kParse, absl::StrCat("not a TrajectoryChunk (", body.size(), " bytes)"));
+    return;
+  }
+  service::ChunkShape shape;
+  shape.obs_size = options_.obs_size;
+  shape.action_dim = options_.action_dim;
+  if (auto err = service::ValidateChunk(c, shape)) {
+    reject(err->reason, err->message);
+    return;
+  }
+  std::lock_guard<std::mutex> lock(state_->mu);
+  ActorInfo* a = state_->registry.FindMutable(c.actor_id());
+  auto count = [&](Reject r, const std::string& why) {
+    state_->CountReject(r);
+    spdlog::warn("trajectory: rejected a chunk from actor {} (seq {}): {}: {}", c.actor_id(),
+                 c.sequence(), service::RejectName(r), why);
+  };
+  if (a == nullptr) return count(Reject::kUnknownActor, "not registered (or expired)");
+  a->last_seen = Clock::now();  // any data is a sign of life
+  if (c.env_begin() != a->env_begin || c.num_envs() != a->num_envs) {
+    return count(Reject::kWrongRange, absl::StrCat("envs [", c.env_begin(), ", ",
+                                                   c.env_begin() + c.num_envs(), ") but assigned [",
+                                                   a->env_begin, ", ", a->env_begin + a->num_envs, ")"));
+  }
+  if (static_cast<int64_t>(c.sequence()) <= state_->registry.LastSequence(c.actor_id())) {
+    return count(Reject::kDuplicate, absl::StrCat("sequence ", c.sequence(), " already seen"));
+  }
+  const int64_t current = state_->weights.version();
+  if (c.policy_version() > current) {
+    return count(Reject::kFutureVersion,
+                 absl::StrCat("version ", c.policy_version(), " > current ", current));
+  }
+  if (c.num_steps() != options_.chunk_steps) {
+    return count(Reject::kShape, absl::StrCat(c.num_steps(), " steps, the run uses ",
+                                              options_.chunk_steps));
+  }
+  if (c.phase() != state_->weights.phase()) {
+    return count(Reject::kStale, "from another training phase");
+  }
+  if (state_->sync) {
+    if (c.policy_version() != current || c.batch_id() != state_->weights.batch_id() ||
+        !state_->active.count(c.actor_id())) {
+      return count(Reject::kStale, absl::StrCat("version ", c.policy_version(), " batch ",
+                                                c.batch_id(), " is not the batch being collected"));
+    }
+  } else if (current - c.policy_version() > state_->max_policy_lag) {
+    return count(Reject::kStale, absl::StrCat("lag ", current - c.policy_version(), " > max ",
+                                              state_->max_policy_lag));
+  }
+  state_->registry.SetLastSequence(c.actor_id(), static_cast<int64_t>(c.sequence()));
+  state_->events.push_back(std::move(ev));
+  state_->events_cv.notify_all();
+}
+
+void LearnerServer::Run() {
+  auto last_expiry = Clock::now();
+  while (!stop_) {
+    bool room;
+    {
+      std::lock_guard<std::mutex> lock(state_->mu);
+      room = state_->QueuedChunks() < options_.chunk_queue;
+    }
+    zmq::pollitem_t items[2] = {{static_cast<void*>(*router_), 0, ZMQ_POLLIN, 0},
+                                {static_cast<void*>(*pull_), 0, ZMQ_POLLIN, 0}};
+    zmq::poll(items, room ? 2 : 1, kPollTimeout);
+    if (items[0].revents & ZMQ_POLLIN) {
+      for (int k = 0; k < kBurst; ++k) {
+        zmq::message_t id, body;
+        if (!router_->recv(id, zmq::recv_flags::dontwait)) break;
+        if (!id.more() || !router_->recv(body, zmq::recv_flags::dontwait)) continue;
+        while (body.more()) {  // a client sent more frames than one: drop the rest
+          zmq::message_t extra;
+          if (!router_->recv(extra, zmq::recv_flags::dontwait)) break;
+        }
+        HandleControl(id, body);
+      }
+    }
+    if (room && (items[1].revents & ZMQ_POLLIN)) {
+      for (int k = 0; k < kBurst; ++k) {
+        zmq::message_t body;
+        if (!pull_->recv(body, zmq::recv_flags::dontwait)) break;
+        HandleChunk(body);
+        std::lock_guard<std::mutex> lock(state_->mu);
+        if (state_->QueuedChunks() >= options_.chunk_queue) break;
+      }
+    }
+    PublishIfNew();
+    const auto now = Clock::now();
+    if (now - last_expiry >= options_.expiry_check) {
+      last_expiry = now;
+      std::lock_guard<std::mutex> lock(state_->mu);
+      for (uint32_t id : state_->registry.ExpireDead(now)) {
+        spdlog::warn("actor {} missed its heartbeats: counted dead", id);
+        state_->events.push_back({LearnerEvent::kActorDead, id, {}});
+        state_->events_cv.notify_all();
+      }
+    }
+  }
+}
+
+}  // namespace avdrl::learner

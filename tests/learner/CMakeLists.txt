@@ -1,0 +1,2 @@
+avdrl_add_test(learner_actor_registry_test SOURCES actor_registry_test.cc DEPS avdrl_learner)
+avdrl_add_test(learner_server_test SOURCES learner_server_test.cc DEPS avdrl_learner)
