@@ -1,0 +1,21 @@
+# avdrl_nn: the policy networks (MLP baseline, ego-attention), their exact forward kernels and
+# hand-written backward passes, initialisation, the Gaussian policy and Adam. docs/model.md.
+avdrl_add_library(avdrl_nn
+  SOURCES
+    adam.cc
+    dense_kernel.cc
+    ego_attention.cc
+    gaussian.cc
+    init.cc
+    layers.cc
+    model_spec.cc
+    policy_net.cc
+    random.cc
+  PUBLIC_DEPS
+    avdrl_proto
+    avdrl_sim
+    Eigen3::Eigen
+    absl::status
+    absl::statusor
+    absl::strings
+)

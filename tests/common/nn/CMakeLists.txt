@@ -1,0 +1,12 @@
+avdrl_add_test(avdrl_nn_test
+  SOURCES
+    adam_test.cc
+    dense_kernel_test.cc
+    ego_attention_test.cc
+    gaussian_test.cc
+    layers_test.cc
+    model_spec_test.cc
+    policy_net_test.cc
+  DEPS avdrl_nn
+)
+
