@@ -1,0 +1,151 @@
+"""Generates random cases and causality-lab's answers for them (verification harness, not shipped)."""
+import sys, random, os
+BIG = os.environ.get('BIG') == '1'
+sys.path.insert(0, '/tmp/cl')
+import numpy as np
+from graphical_models import DAG
+from causal_discovery_utils.cond_indep_tests import DSep, CondIndepParCorr
+from causal_discovery_utils.data_utils import unroll_temporal_data
+from causal_discovery_utils.stat_utils import cov_to_corr
+from causal_discovery_algs import LearnStructICD
+from causal_discovery_algs.ts_icd import LearnStructTSICD
+
+def fmt(x): return repr(float(x))
+
+def random_dag(rng, n_total, p_edge):
+    order = list(range(n_total)); rng.shuffle(order)
+    edges = []
+    for a in range(n_total):
+        for b in range(a + 1, n_total):
+            if rng.random() < p_edge:
+                edges.append((order[a], order[b]))
+    return edges
+
+def relabel_latents(rng, n_total, edges, n_latent):
+    # pick latents among nodes with >= 2 children, relabel so observed = 0..k-1
+    children = {v: [c for (p, c) in edges if p == v] for v in range(n_total)}
+    cands = [v for v in range(n_total) if len(children[v]) >= 2]
+    rng.shuffle(cands)
+    lat = cands[:n_latent]
+    obs = [v for v in range(n_total) if v not in lat]
+    rng.shuffle(obs)
+    new = {v: i for i, v in enumerate(obs)}
+    for j, v in enumerate(lat): new[v] = len(obs) + j
+    return [(new[p], new[c]) for (p, c) in edges], len(obs)
+
+def simulate(rng_np, n_total, edges, n):
+    order = topo(n_total, edges)
+    X = np.zeros((n, n_total))
+    for v in order:
+        x = rng_np.normal(size=n)
+        for (p, c) in edges:
+            if c == v:
+                w = rng_np.uniform(0.5, 1.5) * rng_np.choice([-1, 1])
+                x = x + w * X[:, p]
+        X[:, v] = x
+    return X
+
+def topo(n, edges):
+    indeg = [0]*n
+    for p, c in edges: indeg[c] += 1
+    out = []; ready = [v for v in range(n) if indeg[v] == 0]
+    while ready:
+        v = ready.pop(0); out.append(v)
+        for p, c in edges:
+            if p == v:
+                indeg[c] -= 1
+                if indeg[c] == 0: ready.append(c)
+    return out
+
+def make_dag(n_total, edges):
+    dag = DAG(set(range(n_total)))
+    for p, c in edges: dag.add_edges({p}, c)
+    return dag
+
+def emit(f, name, kind, header, matrix_lines, counts, adj):
+    f.write(f'CASE {name}\nKIND {kind}\n')
+    for h in header: f.write(h + '\n')
+    for line in matrix_lines: f.write(line + '\n')
+    f.write('COUNTS ' + ' '.join(str(c) for c in counts) + '\n')
+    f.write('PAG\n')
+    for row in adj: f.write(' '.join(str(int(v)) for v in row) + '\n')
+    f.write('END\n')
+
+def main(out_path, seed, n_icd_data, n_icd_oracle, n_attention, n_ts):
+    rng = random.Random(seed); rng_np = np.random.default_rng(seed)
+    with open(out_path, 'w') as f:
+        for c in range(n_icd_oracle):
+            n_obs_target = rng.randint(9, 15) if BIG else rng.randint(4, 8); n_lat = rng.randint(0, 3)
+            n_total = n_obs_target + n_lat
+            edges = random_dag(rng, n_total, rng.uniform(0.1, 0.3) if BIG else rng.uniform(0.2, 0.5))
+            edges, k = relabel_latents(rng, n_total, edges, n_lat)
+            dag = make_dag(n_total, edges)
+            ci = DSep(dag, count_tests=True, use_cache=True)
+            sel = rng.random() < 0.7
+            icd = LearnStructICD(set(range(k)), ci, is_selection_bias=sel)
+            icd.learn_structure()
+            emit(f, f'oracle{c}', 'icd_oracle',
+                 [f'NODES {k}', f'SELECTION {int(sel)}', f'DAG {n_total} ' + ' '.join(f'{p} {q}' for p, q in edges)],
+                 [], ci.test_counter, icd.graph.get_adj_mat())
+        for c in range(n_icd_data):
+            n_obs_target = rng.randint(9, 15) if BIG else rng.randint(4, 8); n_lat = rng.randint(0, 2)
+            n_total = n_obs_target + n_lat
+            edges = random_dag(rng, n_total, rng.uniform(0.1, 0.3) if BIG else rng.uniform(0.2, 0.5))
+            edges, k = relabel_latents(rng, n_total, edges, n_lat)
+            n = rng.choice([200, 500, 1000, 3000])
+            X = simulate(rng_np, n_total, edges, n)[:, :k]
+            alpha = rng.choice([0.01, 0.05, 0.001])
+            ci = CondIndepParCorr(threshold=alpha, dataset=X, count_tests=True, use_cache=True)
+            R = ci.correlation_matrix
+            icd = LearnStructICD(set(range(k)), ci)
+            icd.learn_structure()
+            emit(f, f'data{c}', 'icd_corr', [f'NODES {k}', f'N {n}', f'ALPHA {fmt(alpha)}', 'CORR'],
+                 [' '.join(fmt(v) for v in row) for row in R], ci.test_counter, icd.graph.get_adj_mat())
+        for c in range(n_attention):
+            T = rng.choice([20, 50, 100]); k = 7
+            logits = rng_np.normal(size=(k, T)) * rng.uniform(0.5, 3.0)
+            # mix a few rows so that there is structure
+            for i in range(1, k):
+                if rng.random() < 0.6:
+                    j = rng.randrange(i)
+                    logits[i] += rng.uniform(0.5, 2.0) * logits[j]
+            A = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+            A = np.vectorize(lambda v: float(f'{v:.12g}'))(A)
+            R = cov_to_corr(np.matmul(A, A.transpose()))
+            n = rng.choice([64, 128, 768])
+            alpha = rng.choice([0.01, 0.05])
+            ci = CondIndepParCorr(threshold=alpha, dataset=None, num_records=n, num_vars=k,
+                                  count_tests=True, use_cache=True)
+            ci.correlation_matrix = R
+            icd = LearnStructICD(set(range(k)), ci)
+            icd.learn_structure()
+            emit(f, f'attention{c}', 'icd_corr', [f'NODES {k}', f'N {n}', f'ALPHA {fmt(alpha)}', 'ATTENTION ' + str(T)],
+                 [' '.join(fmt(v) for v in row) for row in A], ci.test_counter, icd.graph.get_adj_mat())
+        for c in range(n_ts):
+            d, w = rng.choice([(3, 3), (4, 3), (5, 2), (7, 3), (7, 2)] if BIG else [(2, 2), (2, 3), (3, 2), (4, 2), (2, 4)])
+            steps = rng.choice([400, 1000])
+            # SVAR(1) with contemporaneous effects among variables in index order
+            X = np.zeros((steps + 50, d))
+            B0 = np.zeros((d, d)); B1 = np.zeros((d, d))
+            for i in range(d):
+                B1[i, i] = rng.uniform(0.3, 0.7)
+                for j in range(d):
+                    if j != i and rng.random() < 0.3: B1[i, j] = rng.uniform(0.3, 0.6) * rng.choice([-1, 1])
+                    if j < i and rng.random() < 0.4: B0[i, j] = rng.uniform(0.4, 0.8) * rng.choice([-1, 1])
+            M = np.linalg.inv(np.eye(d) - B0) @ B1
+            radius = np.abs(np.linalg.eigvals(M)).max()
+            if radius > 0.8: B1 *= 0.8 / radius
+            for t in range(1, steps + 50):
+                for i in range(d):
+                    X[t, i] = B1[i] @ X[t - 1] + B0[i, :i] @ X[t, :i] + rng_np.normal()
+            X = np.vectorize(lambda v: float(f'{v:.10g}'))(X[50:])
+            alpha = rng.choice([0.01, 0.001])
+            unrolled, _, nodes_list = unroll_temporal_data(X, list(range(d)), w, reverse_temporal_order=True)
+            ci = CondIndepParCorr(threshold=alpha, dataset=unrolled, count_tests=True, use_cache=True)
+            ts = LearnStructTSICD(nodes_list, ci)
+            ts.learn_structure()
+            emit(f, f'ts{c}', 'tsicd_series', [f'VARS {d}', f'WINDOW {w}', f'ALPHA {fmt(alpha)}', f'SERIES {steps}'],
+                 [' '.join(fmt(v) for v in row) for row in X], ci.test_counter, ts.graph.get_adj_mat())
+
+if __name__ == '__main__':
+    main(sys.argv[1], int(sys.argv[2]), *[int(a) for a in sys.argv[3:7]])
