@@ -1,0 +1,51 @@
+// Runs evaluation episodes of a policy and records their traces (proto::EpisodeTrace).
+//
+// Episode k is seeded with seed + k (HighwayEnv::Reset), so every model evaluated with the same
+// seed faces the same initial scenes. Actions are the policy's mean unless `stochastic`; then
+// they are drawn from the Gaussian with an Rng seeded by SplitMix64(seed + k), one generator per
+// episode, so results never depend on the number of threads or the order episodes finish in.
+#ifndef AVDRL_EVALUATOR_EPISODE_RUNNER_H_
+#define AVDRL_EVALUATOR_EPISODE_RUNNER_H_
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+
+#include "absl/status/status.h"
+#include "evaluator/checkpoint_source.h"
+#include "proto/eval.pb.h"
+
+namespace avdrl::evaluator {
+
+struct EpisodeOptions {
+  uint64_t seed = 0;        // episode k uses seed + k
+  bool stochastic = false;  // sample actions instead of taking the mean
+};
+
+// Plays episode k to its end (termination or the time limit) and returns its trace.
+proto::EpisodeTrace RunEpisode(const EvalPolicy& policy, int k, const EpisodeOptions& options);
+
+struct BatchOptions {
+  EpisodeOptions episode;
+  int episodes = 100;
+  int threads = 1;                          // worker threads (>= 1)
+  const std::atomic<bool>* stop = nullptr;  // when set and true, no new episode is started
+};
+
+// Runs episodes 0..episodes-1 on `threads` workers. `sink` receives every trace in episode order
+// and `progress(done, total)` is called after each, both on the calling thread. Returns the first
+// error of `sink` (after stopping the workers), Cancelled when `stop` was raised, else OK.
+// Memory: traces that finish ahead of an earlier, still running episode wait in a buffer.
+absl::Status RunEpisodes(const EvalPolicy& policy, const BatchOptions& options,
+                         const std::function<absl::Status(proto::EpisodeTrace)>& sink,
+                         const std::function<void(int, int)>& progress = nullptr);
+
+// SplitMix64 (Steele, Lea, Flood 2014): decorrelates nearby seeds.
+uint64_t SplitMix64(uint64_t x);
+
+// The trace header for a run of `policy` with these options.
+proto::TraceHeader MakeTraceHeader(const EvalPolicy& policy, const BatchOptions& options);
+
+}  // namespace avdrl::evaluator
+
+#endif  // AVDRL_EVALUATOR_EPISODE_RUNNER_H_

@@ -1,0 +1,38 @@
+# avdrl_evaluator: evaluation episodes, driving metrics, attention traces, lane changes, the
+# paper's explainability analyses (Figures 6-8), gnuplot figures and HTML reports
+# (docs/evaluator.md). avdrl-evaluator is its command-line tool.
+avdrl_add_library(avdrl_evaluator
+  SOURCES
+    checkpoint_source.cc
+    commands.cc
+    compare.cc
+    episode_runner.cc
+    explain.cc
+    gnuplot.cc
+    html_report.cc
+    lane_change.cc
+    metrics.cc
+    output_file.cc
+    progress.cc
+    stats.cc
+    trace_io.cc
+  PUBLIC_DEPS
+    avdrl_nn
+    avdrl_proto
+    avdrl_service
+    avdrl_sim
+    avdrl_util
+    absl::span
+    absl::status
+    absl::statusor
+    absl::strings
+    absl::str_format
+    Threads::Threads
+  PRIVATE_DEPS
+    spdlog::spdlog
+)
+
+avdrl_add_executable(avdrl-evaluator
+  SOURCES evaluator_main.cc
+  DEPS avdrl_evaluator CLI11::CLI11 spdlog::spdlog
+)
