@@ -1,1 +1,210 @@
-int main(){}
+// avdrl-evaluator: evaluates checkpoints on fixed seeds, records attention traces and writes the
+// paper's metrics and explainability reports. docs/evaluator.md.
+//
+//   avdrl-evaluator run --checkpoint PATH|tcp://HOST:PORT[@latest|@VERSION] --out DIR [...]
+//   avdrl-evaluator run --follow tcp://HOST:PORT --out DIR [...]
+//   avdrl-evaluator explain --trace DIR|FILE --out DIR
+//   avdrl-evaluator compare DIR1 DIR2 ... --out DIR
+//   avdrl-evaluator trace-csv --trace DIR|FILE --out FILE.csv
+#include <atomic>
+#include <csignal>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "CLI/CLI.hpp"
+#include "absl/status/status.h"
+#include "common/util/proto_io.h"
+#include "evaluator/commands.h"
+#include "evaluator/trace_io.h"
+#include "spdlog/sinks/stdout_color_sinks.h"
+#include "spdlog/spdlog.h"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+void OnSignal(int) { g_stop = true; }
+
+std::chrono::milliseconds Ms(double seconds) {
+  return std::chrono::milliseconds(static_cast<int64_t>(seconds * 1000));
+}
+
+int Report(const absl::Status& st) {
+  if (st.ok()) return 0;
+  if (absl::IsCancelled(st)) {
+    std::cerr << "avdrl-evaluator: stopped: " << st.message() << "\n";
+    return 130;
+  }
+  std::cerr << "avdrl-evaluator: error: " << st.ToString() << "\n";
+  return 1;
+}
+
+void AddExplainOptions(CLI::App* cmd, avdrl::evaluator::ExplainOptions* e,
+                       std::vector<std::string>* lane_changes) {
+  cmd->add_option("--reversal-window-s", e->reversal_window_s,
+                  "a lane change reversed within this many seconds counts as none")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--spatial-window-s", e->spatial_window_s,
+                  "seconds before each lane change in the spatial analysis")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--before-s", e->temporal_before_s, "temporal plots: seconds before the point")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--after-s", e->temporal_after_s, "temporal plots: seconds after the point")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--distance-bins", e->distance_bins, "spatial histogram bins on the distance")
+      ->capture_default_str()->check(CLI::Range(1, 1000));
+  cmd->add_option("--weight-bins", e->weight_bins, "spatial histogram bins on the weight")
+      ->capture_default_str()->check(CLI::Range(1, 1000));
+  cmd->add_option("--lane-change", *lane_changes,
+                  "EPISODE:STEP of a lane change to plot over time (repeatable; default: the first "
+                  "of each subtype; see explain/lane_changes.csv)");
+}
+
+absl::Status ParseLaneChanges(const std::vector<std::string>& refs,
+                              avdrl::evaluator::ExplainOptions* e) {
+  for (const std::string& r : refs) {
+    absl::StatusOr<std::pair<int, int>> p = avdrl::evaluator::ParseLaneChangeRef(r);
+    if (!p.ok()) return p.status();
+    e->chosen.push_back(*p);
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  namespace ev = avdrl::evaluator;
+  spdlog::set_default_logger(spdlog::stderr_color_mt("evaluator"));
+  spdlog::set_pattern("[%H:%M:%S.%e] [evaluator] [%l] %v");
+
+  CLI::App app{"avdrl-evaluator: evaluate driving policies on fixed seeds, record attention traces, "
+               "and write the paper's metrics and explainability reports (docs/evaluator.md)"};
+  app.require_subcommand(1);
+
+  // run
+  ev::RunCommandOptions run;
+  ev::FollowCommandOptions follow;
+  std::string follow_endpoint, sim_config_path;
+  double timeout_s = 10, poll_s = 10, idle_timeout_s = 0;
+  bool quiet = false, no_trace = false, no_explain = false, follow_traces = false,
+       keep_following = false;
+  std::vector<std::string> run_lane_changes;
+  CLI::App* run_cmd = app.add_subcommand(
+      "run", "evaluate one checkpoint (file or learner), or follow a learner's checkpoints");
+  auto* ckpt_opt = run_cmd->add_option(
+      "--checkpoint", run.checkpoint,
+      "checkpoint file, or tcp://LEARNER:PORT[@latest|@VERSION] (the learner's control socket)");
+  auto* follow_opt = run_cmd->add_option(
+      "--follow", follow_endpoint,
+      "tcp://LEARNER:PORT: evaluate every new checkpoint and append it to DIR/curve.csv");
+  ckpt_opt->excludes(follow_opt);
+  run_cmd->add_option("--out", run.out_dir, "output folder")->required();
+  run_cmd->add_option("--episodes", run.eval.episodes, "episodes per checkpoint")
+      ->capture_default_str()->check(CLI::Range(1, 1000000));
+  run_cmd->add_option("--seed", run.eval.seed, "episode k uses seed S + k")->capture_default_str();
+  run_cmd->add_flag("--stochastic", run.eval.stochastic,
+                    "sample actions from the policy instead of taking its mean");
+  run_cmd->add_option("--threads", run.eval.threads, "worker threads (0: all cores)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  run_cmd->add_option("--label", run.eval.label, "the model's name in reports (default: from the checkpoint)");
+  run_cmd->add_option("--sim-config", sim_config_path,
+                      "evaluate in this SimConfig (text proto) instead of the checkpoint's");
+  run_cmd->add_option("--timeout-s", timeout_s, "deadline of each request to the learner")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  run_cmd->add_option("--ttc-cap-s", run.eval.ttc_cap_s, "cap on the minimum TTC in summaries and plots")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  run_cmd->add_flag("--no-trace", no_trace, "do not write trace.pb");
+  run_cmd->add_flag("--trace-csv", run.eval.trace_csv, "also export the trace as trace.csv");
+  run_cmd->add_flag("--no-explain", no_explain, "skip the explainability analyses");
+  run_cmd->add_flag("--quiet", quiet, "no progress bar");
+  run_cmd->add_option("--gnuplot", run.eval.gnuplot, "gnuplot executable (default: $AVDRL_GNUPLOT or gnuplot)");
+  run_cmd->add_option("--poll-s", poll_s, "--follow: seconds between polls")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  run_cmd->add_option("--max-checkpoints", follow.max_checkpoints,
+                      "--follow: stop after this many new checkpoints (0: no limit)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  run_cmd->add_option("--idle-timeout-s", idle_timeout_s,
+                      "--follow: stop after this long without a new checkpoint (0: never)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  run_cmd->add_flag("--follow-traces", follow_traces,
+                    "--follow: write traces and explainability for every checkpoint (default: metrics only)");
+  run_cmd->add_flag("--keep-following", keep_following,
+                    "--follow: keep polling after the learner reports that it is done");
+  AddExplainOptions(run_cmd, &run.eval.explain_options, &run_lane_changes);
+
+  // explain
+  ev::ExplainCommandOptions explain;
+  std::vector<std::string> explain_lane_changes;
+  CLI::App* explain_cmd = app.add_subcommand(
+      "explain", "the explainability report (Figs. 7, 8, head summaries) of a recorded trace");
+  explain_cmd->add_option("--trace", explain.trace, "a run folder (its trace.pb) or a trace file")->required();
+  explain_cmd->add_option("--out", explain.out_dir, "output folder")->required();
+  explain_cmd->add_option("--ttc-cap-s", explain.ttc_cap_s, "cap on the minimum TTC in summaries")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  explain_cmd->add_option("--gnuplot", explain.gnuplot, "gnuplot executable");
+  AddExplainOptions(explain_cmd, &explain.explain, &explain_lane_changes);
+
+  // compare
+  ev::CompareCommandOptions compare;
+  CLI::App* compare_cmd = app.add_subcommand(
+      "compare", "models side by side on the same seeds (Fig. 6, paired differences)");
+  compare_cmd->add_option("runs", compare.run_dirs,
+                          "run folders (the first is the reference of the paired differences)")
+      ->required();
+  compare_cmd->add_option("--out", compare.out_dir, "output folder")->required();
+  compare_cmd->add_option("--labels", compare.compare.labels, "names of the runs, in order")->delimiter(',');
+  compare_cmd->add_option("--ttc-cap-s", compare.compare.ttc_cap_s, "cap on the minimum TTC")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  compare_cmd->add_option("--gnuplot", compare.gnuplot, "gnuplot executable");
+
+  // trace-csv
+  std::string csv_trace, csv_out;
+  CLI::App* csv_cmd = app.add_subcommand("trace-csv", "export a trace as CSV, one row per step");
+  csv_cmd->add_option("--trace", csv_trace, "a run folder (its trace.pb) or a trace file")->required();
+  csv_cmd->add_option("--out", csv_out, "the CSV file to write")->required();
+
+  CLI11_PARSE(app, argc, argv);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+
+  if (*run_cmd) {
+    if (run.checkpoint.empty() && follow_endpoint.empty()) {
+      std::cerr << "avdrl-evaluator run: give --checkpoint or --follow\n";
+      return 2;
+    }
+    if (absl::Status st = ParseLaneChanges(run_lane_changes, &run.eval.explain_options); !st.ok()) {
+      return Report(st);
+    }
+    if (!sim_config_path.empty()) {
+      avdrl::proto::SimConfig sim;
+      if (absl::Status st = avdrl::ReadTextProtoFile(sim_config_path, &sim); !st.ok()) return Report(st);
+      run.eval.sim_override = sim;
+    }
+    run.eval.progress = !quiet;
+    run.eval.write_trace = !no_trace;
+    run.eval.explain = !no_explain;
+    run.eval.stop = &g_stop;
+    run.timeout = Ms(timeout_s);
+    if (!follow_endpoint.empty()) {
+      follow.learner = follow_endpoint;
+      follow.out_dir = run.out_dir;
+      follow.timeout = run.timeout;
+      follow.poll = Ms(poll_s);
+      follow.idle_timeout = Ms(idle_timeout_s);
+      follow.stop_when_done = !keep_following;
+      follow.eval = run.eval;
+      follow.eval.write_trace = follow_traces && !no_trace;
+      follow.eval.explain = follow_traces && !no_explain;
+      return Report(ev::FollowCommand(follow, &std::cout));
+    }
+    return Report(ev::RunCommand(run, &std::cout));
+  }
+  if (*explain_cmd) {
+    if (absl::Status st = ParseLaneChanges(explain_lane_changes, &explain.explain); !st.ok()) return Report(st);
+    return Report(ev::ExplainCommand(explain, &std::cout));
+  }
+  if (*compare_cmd) return Report(ev::CompareCommand(compare, &std::cout));
+  if (*csv_cmd) return Report(ev::ExportTraceCsv(ev::ResolveTracePath(csv_trace), csv_out));
+  return 2;
+}

@@ -155,6 +155,22 @@ double PearsonCorrelation(absl::Span<const double> x, absl::Span<const double> y
   return std::clamp(sxy / std::sqrt(sxx * syy), -1.0, 1.0);
 }
 
+void RunningCorrelation::Add(double x, double y) {
+  ++n_;
+  const double dx = x - mean_x_;
+  mean_x_ += dx / n_;
+  const double dy = y - mean_y_;
+  mean_y_ += dy / n_;
+  m2x_ += dx * (x - mean_x_);
+  m2y_ += dy * (y - mean_y_);
+  cxy_ += dx * (y - mean_y_);
+}
+
+double RunningCorrelation::Value() const {
+  if (n_ < 2 || m2x_ <= 0 || m2y_ <= 0) return kNaN;
+  return std::clamp(cxy_ / std::sqrt(m2x_ * m2y_), -1.0, 1.0);
+}
+
 Histogram2D::Histogram2D(int nx, double x_lo, double x_hi, int ny, double y_lo, double y_hi)
     : nx_(nx), ny_(ny), x_lo_(x_lo), x_hi_(x_hi), y_lo_(y_lo), y_hi_(y_hi),
       counts_(static_cast<size_t>(nx) * ny, 0) {

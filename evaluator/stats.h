@@ -43,6 +43,20 @@ MeanCi WilsonInterval(int successes, int n, double level = kConfidenceLevel);
 // either sample is constant. REQUIRES: x.size() == y.size().
 double PearsonCorrelation(absl::Span<const double> x, absl::Span<const double> y);
 
+// Pearson's correlation accumulated one pair at a time (Welford's co-moment updates, stable for
+// long streams); Value() equals PearsonCorrelation on the same pairs up to rounding.
+class RunningCorrelation {
+ public:
+  void Add(double x, double y);
+  int64_t n() const { return n_; }
+  double Value() const;  // NaN as PearsonCorrelation
+
+ private:
+  int64_t n_ = 0;
+  double mean_x_ = 0, mean_y_ = 0;
+  double m2x_ = 0, m2y_ = 0, cxy_ = 0;
+};
+
 // A 2D histogram over [x_lo, x_hi] x [y_lo, y_hi] with nx x ny equal bins. Bin i on x covers
 // [edge_x(i), edge_x(i+1)) with edge_x(i) = x_lo + (x_hi - x_lo) * i / nx; the last bin is closed
 // on the right, so x_hi itself falls in bin nx - 1. Points outside (or NaN) are counted apart.

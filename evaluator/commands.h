@@ -1,0 +1,101 @@
+// The avdrl-evaluator subcommands as functions (the binary is a thin CLI11 layer over these, and
+// tests call them directly): run, follow, explain, compare, trace-csv. docs/evaluator.md.
+#ifndef AVDRL_EVALUATOR_COMMANDS_H_
+#define AVDRL_EVALUATOR_COMMANDS_H_
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "evaluator/checkpoint_source.h"
+#include "evaluator/compare.h"
+#include "evaluator/explain.h"
+#include "evaluator/metrics.h"
+
+namespace avdrl::evaluator {
+
+inline constexpr char kSummaryFileName[] = "summary.json";
+inline constexpr char kReportFileName[] = "index.html";
+inline constexpr char kCurveFileName[] = "curve.csv";
+inline constexpr char kExplainFolder[] = "explain";
+
+// How to evaluate a policy (shared by run and follow).
+struct EvaluationOptions {
+  int episodes = 100;
+  uint64_t seed = 0;
+  bool stochastic = false;
+  int threads = 0;                       // 0: all cores
+  std::string label;                     // empty: derived from the checkpoint
+  std::optional<proto::SimConfig> sim_override;
+  double ttc_cap_s = kDefaultTtcCapS;
+  bool write_trace = true;               // trace.pb
+  bool trace_csv = false;                // trace.csv as well
+  bool explain = true;                   // explain/ and its report section
+  ExplainOptions explain_options;        // includes the lane-change reversal window
+  bool progress = true;                  // the progress bar on stderr
+  const std::atomic<bool>* stop = nullptr;
+  std::string gnuplot;                   // "" : FigureRenderer's default
+};
+
+// Evaluates a loaded policy into out_dir: episodes.csv, summary.json, run_info.pbtxt, trace.pb
+// (+ trace.csv), explain/, index.html; prints the summary table to *out. Returns the summary.
+absl::StatusOr<Summary> EvaluatePolicy(const EvalPolicy& policy, const EvaluationOptions& options,
+                                       const std::string& out_dir, std::ostream* out);
+
+struct RunCommandOptions {
+  std::string checkpoint;  // PATH or tcp://HOST:PORT[@latest|@VERSION]
+  std::string out_dir;
+  std::chrono::milliseconds timeout{10000};  // deadline of a learner request
+  EvaluationOptions eval;
+};
+absl::Status RunCommand(const RunCommandOptions& options, std::ostream* out);
+
+struct FollowCommandOptions {
+  std::string learner;     // tcp://HOST:PORT
+  std::string out_dir;     // curve.csv, index.html and one folder v<VERSION>/ per checkpoint
+  std::chrono::milliseconds timeout{10000};
+  std::chrono::milliseconds poll{10000};     // between two polls
+  int max_checkpoints = 0;                   // stop after evaluating this many (0: no limit)
+  std::chrono::milliseconds idle_timeout{0}; // stop after this long without a new one (0: never)
+  bool stop_when_done = true;                // stop once the learner reports done and its last
+                                             // checkpoint is evaluated
+  EvaluationOptions eval;
+};
+// Polls the learner for its latest checkpoint and evaluates each new version. Checkpoint versions
+// already in curve.csv are skipped (a restarted follower continues the curve). Returns OK when it
+// stopped by itself or was asked to stop; an unreachable learner is retried until idle_timeout.
+absl::Status FollowCommand(const FollowCommandOptions& options, std::ostream* out);
+
+struct ExplainCommandOptions {
+  std::string trace;       // a trace file or a run folder holding trace.pb
+  std::string out_dir;
+  ExplainOptions explain;
+  double ttc_cap_s = kDefaultTtcCapS;
+  std::string gnuplot;
+};
+// The explainability report of a trace (and the driving metrics recomputed from it).
+absl::Status ExplainCommand(const ExplainCommandOptions& options, std::ostream* out);
+
+struct CompareCommandOptions {
+  std::vector<std::string> run_dirs;
+  std::string out_dir;
+  CompareOptions compare;
+  std::string gnuplot;
+};
+absl::Status CompareCommand(const CompareCommandOptions& options, std::ostream* out);
+
+// Parses "EPISODE:STEP" (a lane change to plot). InvalidArgument naming the text otherwise.
+absl::StatusOr<std::pair<int, int>> ParseLaneChangeRef(const std::string& text);
+
+// The curve row of one evaluated checkpoint: the columns of curve.csv.
+std::vector<std::string> CurveColumns();
+std::vector<double> CurveRow(const proto::CheckpointInfo& info, const Summary& summary);
+
+}  // namespace avdrl::evaluator
+
+#endif  // AVDRL_EVALUATOR_COMMANDS_H_
