@@ -2,10 +2,17 @@
 avdrl_add_library(avdrl_learner
   SOURCES
     actor_registry.cc
+    learner.cc
     learner_server.cc
+    status_client.cc
   PUBLIC_DEPS
+    avdrl_rl
     avdrl_service
     avdrl_proto
     spdlog::spdlog
     Threads::Threads
+)
+avdrl_add_executable(avdrl-learner
+  SOURCES avdrl_learner_main.cc
+  DEPS avdrl_learner CLI11::CLI11
 )

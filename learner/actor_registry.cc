@@ -22,6 +22,12 @@ int ActorRegistry::assigned_envs() const {
 
 absl::StatusOr<const ActorInfo*> ActorRegistry::Register(const proto::Hello& hello,
                                                          Clock::time_point now) {
+  // The same process registering again (its earlier welcome was lost): supersede that entry.
+  if (auto it = alive_.find(hello.previous_actor_id());
+      hello.previous_actor_id() != 0 && it != alive_.end() && it->second.pid == hello.pid() &&
+      it->second.hostname == hello.hostname()) {
+    alive_.erase(it);
+  }
   const int free_envs = total_envs_ - assigned_envs();
   int want = hello.num_envs();
   if (want < 0) return absl::InvalidArgumentError("num_envs must be >= 0");

@@ -169,6 +169,8 @@ void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& bo
       proto::Status* st = reply.mutable_status();
       *st = state_->status;
       st->set_actors_alive(state_->registry.alive_count());
+      st->set_total_envs(state_->registry.total_envs());
+      st->set_free_envs(state_->registry.total_envs() - state_->registry.assigned_envs());
       for (const auto& [id, a] : state_->registry.alive()) {
         proto::ActorStatus* as = st->add_actors();
         as->set_actor_id(id);

@@ -1,0 +1,455 @@
+#include "actor/actor.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <future>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "common/nn/model_spec.h"
+#include "common/rl/seeds.h"
+#include "common/service/endpoint.h"
+#include "common/service/messages.h"
+#include "spdlog/spdlog.h"
+
+namespace avdrl::actor {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+
+// First retry delay while the learner is away; doubles up to ActorConfig.reconnect_max_s.
+constexpr std::chrono::milliseconds kFirstBackoff{100};
+// How long the idle loop waits for a broadcast before checking heartbeats again.
+constexpr std::chrono::milliseconds kIdlePoll{50};
+// How long one attempt to send a chunk waits before the actor heartbeats and tries again.
+constexpr std::chrono::milliseconds kSendPoll{100};
+// Never wait longer than this for a weights broadcast the learner announced.
+constexpr std::chrono::milliseconds kLinger{200};
+
+std::chrono::milliseconds Ms(double seconds) {
+  return std::chrono::milliseconds(static_cast<int64_t>(seconds * 1000));
+}
+
+std::string Hostname() {
+  char buf[256] = {0};
+  if (gethostname(buf, sizeof(buf) - 1) != 0) return "unknown";
+  return buf;
+}
+
+bool Newer(const proto::PolicyWeights& a, const proto::PolicyWeights& b) {
+  return a.version() > b.version() || (a.version() == b.version() && a.batch_id() > b.batch_id()) ||
+         (a.done() && !b.done());
+}
+
+}  // namespace
+
+struct Actor::Group {
+  int begin = 0;  // global index of the first env copy
+  int count = 0;
+  std::unique_ptr<rl::SimVectorEnv> env;
+  std::vector<sim::Rng> noise;
+  rl::RolloutCollector collector;
+  rl::RolloutBatch batch;
+  std::vector<sim::FinishedEpisode> finished;
+};
+
+Actor::Actor(zmq::context_t* context, ActorOptions options)
+    : context_(context), options_(std::move(options)) {
+  if (options_.hostname.empty()) options_.hostname = Hostname();
+  options_.threads = std::max(1, options_.threads);
+}
+
+Actor::~Actor() {
+  for (auto* s : {&push_, &sub_}) {
+    if (*s) (*s)->close();
+  }
+}
+
+std::chrono::milliseconds Actor::RequestTimeout() const {
+  return Ms(config_.actor().request_timeout_s());
+}
+
+absl::Status Actor::Configure(const proto::Welcome& welcome) {
+  const proto::RunConfig& config = welcome.config();
+  absl::StatusOr<sim::SimParams> params = sim::SimParams::FromProto(config.sim());
+  if (!params.ok()) return params.status();
+  const int chunk_steps = config.learner().chunk_steps();
+  if (chunk_steps < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("learner.chunk_steps = ", chunk_steps));
+  }
+  const bool new_range = welcome.env_begin() != env_begin_ || welcome.num_envs() != num_envs_ ||
+                         !sim_params_.has_value() ||
+                         config.sim().SerializeAsString() != config_.sim().SerializeAsString() ||
+                         config.train().seed() != config_.train().seed();
+  config_ = config;
+  actor_id_ = welcome.actor_id();
+  sequence_ = std::max(sequence_, welcome.next_sequence());
+  if (welcome.has_expert()) {
+    if (absl::Status s = nn::ValidateModelSpec(welcome.expert().spec()); !s.ok()) return s;
+    absl::StatusOr<nn::PolicyNet<float>> expert = nn::PolicyNet<float>::Create(welcome.expert().spec());
+    if (!expert.ok()) return expert.status();
+    if (welcome.expert().parameters_size() != expert->num_params()) {
+      return absl::InvalidArgumentError("the expert's parameters do not match its spec");
+    }
+    expert_net_.emplace(*expert);
+    expert_params_.assign(welcome.expert().parameters().begin(), welcome.expert().parameters().end());
+  } else {
+    expert_net_.reset();
+    expert_params_.clear();
+  }
+  if (new_range) {
+    // Fresh env copies for this range, seeded exactly as avdrl-train seeds copy i.
+    sim_params_.emplace(*params);
+    env_begin_ = welcome.env_begin();
+    num_envs_ = welcome.num_envs();
+    groups_.clear();
+    const int g = std::min(options_.threads, num_envs_);
+    const uint64_t seed = config_.train().seed();
+    for (int k = 0; k < g; ++k) {
+      auto group = std::make_unique<Group>();
+      const int lo = num_envs_ * k / g, hi = num_envs_ * (k + 1) / g;
+      group->begin = env_begin_ + lo;
+      group->count = hi - lo;
+      group->env = std::make_unique<rl::SimVectorEnv>(&*sim_params_, group->count,
+                                                      rl::EnvSeedBase(seed) + group->begin);
+      for (int e = 0; e < group->count; ++e) {
+        group->noise.emplace_back(rl::ActionNoiseSeed(seed, group->begin + e));
+      }
+      groups_.push_back(std::move(group));
+    }
+  }
+  // Sockets toward the learner's other ports (same host as the control socket).
+  if (!push_ || welcome.trajectory_port() != static_cast<uint32_t>(trajectory_port_)) {
+    if (push_) push_->close();
+    trajectory_port_ = static_cast<int>(welcome.trajectory_port());
+    push_ = std::make_unique<zmq::socket_t>(*context_, zmq::socket_type::push);
+    service::SetLinger(*push_, kLinger);
+    push_->set(zmq::sockopt::sndhwm, config_.actor().send_hwm());
+    push_->set(zmq::sockopt::immediate, 1);
+    if (options_.socket_setup) options_.socket_setup(*push_);
+    push_->connect(service::Endpoint{learner_host_, trajectory_port_}.ToString());
+  }
+  if (!sub_ || welcome.weights_port() != static_cast<uint32_t>(weights_port_)) {
+    if (sub_) sub_->close();
+    weights_port_ = static_cast<int>(welcome.weights_port());
+    sub_ = std::make_unique<zmq::socket_t>(*context_, zmq::socket_type::sub);
+    service::SetLinger(*sub_, 0ms);
+    sub_->set(zmq::sockopt::conflate, 1);  // only the newest weights matter
+    if (options_.socket_setup) options_.socket_setup(*sub_);
+    sub_->set(zmq::sockopt::subscribe, "");
+    sub_->connect(service::Endpoint{learner_host_, weights_port_}.ToString());
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Actor::ApplyWeights(const proto::PolicyWeights& w, bool force) {
+  if (w.protocol() != service::kProtocolVersion) {
+    return absl::FailedPreconditionError(absl::StrCat("weights with protocol ", w.protocol()));
+  }
+  if (!force && !Newer(w, weights_)) return absl::OkStatus();
+  if (!w.has_policy()) return absl::InvalidArgumentError("weights message without a policy");
+  const proto::ModelSpec& spec = w.policy().spec();
+  if (!net_.has_value() || net_->spec().SerializeAsString() != spec.SerializeAsString()) {
+    if (absl::Status s = nn::ValidateModelSpec(spec); !s.ok()) return s;
+    absl::StatusOr<nn::PolicyNet<float>> net = nn::PolicyNet<float>::Create(spec);
+    if (!net.ok()) return net.status();
+    net_.emplace(*net);
+  }
+  if (w.policy().parameters_size() != net_->num_params()) {
+    return absl::InvalidArgumentError(absl::StrCat("weights carry ", w.policy().parameters_size(),
+                                                   " parameters, the spec needs ",
+                                                   net_->num_params()));
+  }
+  const bool new_batch = w.batch_id() != weights_.batch_id() || w.version() != weights_.version();
+  params_.assign(w.policy().parameters().begin(), w.policy().parameters().end());
+  weights_ = w;
+  weights_.mutable_policy()->clear_parameters();  // kept in params_
+  if (new_batch) chunks_in_batch_ = 0;
+  return absl::OkStatus();
+}
+
+absl::Status Actor::FetchWeights() {
+  proto::Envelope req;
+  req.mutable_get_weights();
+  absl::StatusOr<proto::Envelope> rep = control_->Request(std::move(req), RequestTimeout());
+  if (!rep.ok()) return rep.status();
+  if (!rep->has_weights()) return absl::UnavailableError("GetWeights: the reply carries no weights");
+  return ApplyWeights(rep->weights(), /*force=*/true);
+}
+
+absl::Status Actor::Register(const std::atomic<bool>* stop) {
+  absl::StatusOr<service::Endpoint> ep = service::ParseEndpoint(options_.learner);
+  if (!ep.ok()) return ep.status();
+  learner_host_ = ep->host;
+  if (!control_) {
+    control_ = std::make_unique<service::ControlClient>(context_, options_.learner, options_.socket_setup);
+  }
+  const auto started = Clock::now();
+  auto backoff = kFirstBackoff;
+  const auto backoff_max = std::max(kFirstBackoff, Ms(config_.actor().reconnect_max_s()));
+  while (!stop->load()) {
+    proto::Envelope hello;
+    proto::Hello* h = hello.mutable_hello();
+    h->set_build_version("avdrl 0.1.0");
+    h->set_num_envs(num_envs_ > 0 ? num_envs_ : options_.num_envs);
+    h->set_hostname(options_.hostname);
+    h->set_pid(getpid());
+    if (actor_id_ != 0) {
+      h->set_previous_actor_id(actor_id_);
+      h->set_previous_env_begin(env_begin_);
+      h->set_current_version(weights_.version());
+    }
+    absl::StatusOr<proto::Envelope> rep = control_->Request(std::move(hello), RequestTimeout());
+    if (rep.ok() && rep->has_welcome()) {
+      if (absl::Status s = Configure(rep->welcome()); !s.ok()) return s;
+      if (absl::Status s = FetchWeights(); s.ok()) {
+        ++registrations_;
+        missed_heartbeats_ = 0;
+        next_heartbeat_ = Clock::now() + Ms(config_.learner().heartbeat_interval_s());
+        spdlog::info("actor {}: registered with {}: envs [{}, {}), version {}, phase {}", actor_id_,
+                     options_.learner, env_begin_, env_begin_ + num_envs_, weights_.version(),
+                     static_cast<int>(weights_.phase()));
+        return absl::OkStatus();
+      } else if (s.code() == absl::StatusCode::kInvalidArgument ||
+                 s.code() == absl::StatusCode::kFailedPrecondition) {
+        return s;
+      }
+    } else if (rep.ok() && rep->has_error()) {
+      if (rep->error().code() == proto::Error::PROTOCOL_MISMATCH) {
+        return absl::FailedPreconditionError(absl::StrCat("the learner speaks another protocol: ",
+                                                          rep->error().message()));
+      }
+      spdlog::warn("actor: the learner refused to register us: {}", rep->error().message());
+    } else if (!rep.ok()) {
+      if (rep.status().code() == absl::StatusCode::kFailedPrecondition) return rep.status();
+      spdlog::info("actor: waiting for the learner at {} ({})", options_.learner,
+                   std::string(rep.status().message()));
+    }
+    if (options_.give_up_after.count() > 0 && Clock::now() - started > options_.give_up_after) {
+      return absl::DeadlineExceededError(absl::StrCat("no learner at ", options_.learner, " for ",
+                                                      options_.give_up_after.count(), " ms"));
+    }
+    std::this_thread::sleep_for(backoff);
+    backoff = std::min(backoff * 2, backoff_max);
+  }
+  return absl::CancelledError("stopped");
+}
+
+void Actor::DrainBroadcasts() {
+  if (!sub_) return;
+  while (true) {
+    zmq::message_t msg;
+    if (!sub_->recv(msg, zmq::recv_flags::dontwait)) return;
+    proto::PolicyWeights w;
+    if (!w.ParseFromArray(msg.data(), static_cast<int>(msg.size()))) {
+      spdlog::warn("actor {}: ignored a weights broadcast that does not parse", actor_id_);
+      continue;
+    }
+    if (absl::Status s = ApplyWeights(w, false); !s.ok()) {
+      spdlog::warn("actor {}: ignored weights version {}: {}", actor_id_, w.version(),
+                   std::string(s.message()));
+    }
+  }
+}
+
+void Actor::MaybeHeartbeat(bool* lost) {
+  const auto now = Clock::now();
+  if (now < next_heartbeat_) return;
+  next_heartbeat_ = now + Ms(config_.learner().heartbeat_interval_s());
+  proto::Envelope req;
+  proto::Heartbeat* hb = req.mutable_heartbeat();
+  hb->set_actor_id(actor_id_);
+  hb->set_current_version(weights_.version());
+  hb->set_env_steps(env_steps_);
+  hb->set_steps_per_s(steps_per_s_);
+  absl::StatusOr<proto::Envelope> rep = control_->Request(std::move(req), RequestTimeout());
+  if (rep.ok() && rep->has_heartbeat()) {
+    missed_heartbeats_ = 0;
+    if (rep->heartbeat().current_version() > weights_.version()) {
+      // A broadcast was missed (PUB drops for slow or joining subscribers): take a snapshot.
+      if (absl::Status s = FetchWeights(); !s.ok()) {
+        spdlog::warn("actor {}: weights snapshot failed: {}", actor_id_, std::string(s.message()));
+      }
+    }
+    return;
+  }
+  if (rep.ok() && rep->has_error() && rep->error().code() == proto::Error::UNKNOWN_ACTOR) {
+    spdlog::warn("actor {}: the learner does not know us any more (restarted, or we were counted "
+                 "dead): registering again", actor_id_);
+    *lost = true;
+    return;
+  }
+  ++missed_heartbeats_;
+  spdlog::warn("actor {}: heartbeat {} of {} unanswered: {}", actor_id_, missed_heartbeats_,
+               config_.learner().heartbeat_liveness(),
+               rep.ok() ? std::string("unexpected reply") : std::string(rep.status().message()));
+  if (missed_heartbeats_ >= config_.learner().heartbeat_liveness()) *lost = true;
+}
+
+bool Actor::ShouldProduce() const {
+  if (!net_.has_value() || weights_.done()) return false;
+  if (weights_.phase() != proto::PHASE_PPO && weights_.phase() != proto::PHASE_IMITATION) return false;
+  if (weights_.phase() == proto::PHASE_IMITATION && !expert_net_.has_value()) return false;
+  if (weights_.active_actors_size() == 0 && weights_.chunks_per_batch() == 0) return true;  // async
+  const auto& active = weights_.active_actors();
+  return std::find(active.begin(), active.end(), actor_id_) != active.end() &&
+         chunks_in_batch_ < weights_.chunks_per_batch();
+}
+
+void Actor::Produce(proto::TrajectoryChunk* chunk) {
+  const bool imitation = weights_.phase() == proto::PHASE_IMITATION;
+  const rl::PolicyRef student{&*net_, params_.data()};
+  const rl::PolicyRef expert{imitation ? &*expert_net_ : nullptr, expert_params_.data()};
+  const rl::PolicyRef acting = imitation && !config_.train().dagger() ? expert : student;
+  const rl::PolicyRef* labeler = imitation ? &expert : nullptr;
+  const bool deterministic = imitation && config_.imitation().deterministic_actions();
+  const int steps = config_.learner().chunk_steps();
+  auto collect = [&](Group* g) {
+    g->collector.Collect(g->env.get(), acting, labeler, deterministic, &g->noise, steps, &g->batch,
+                         &g->finished);
+  };
+  if (groups_.size() == 1) {
+    collect(groups_[0].get());
+  } else {
+    std::vector<std::future<void>> jobs;
+    for (size_t k = 1; k < groups_.size(); ++k) {
+      jobs.push_back(std::async(std::launch::async, collect, groups_[k].get()));
+    }
+    collect(groups_[0].get());
+    for (auto& j : jobs) j.get();
+  }
+  // Merge the groups (env-contiguous) into one step-major T x E chunk.
+  const int e_total = num_envs_;
+  chunk->Clear();
+  chunk->set_protocol(service::kProtocolVersion);
+  chunk->set_actor_id(actor_id_);
+  chunk->set_sequence(sequence_);
+  chunk->set_policy_version(weights_.version());
+  chunk->set_phase(weights_.phase());
+  chunk->set_batch_id(weights_.batch_id());
+  chunk->set_chunk_index(static_cast<int32_t>(chunks_in_batch_));
+  chunk->set_env_begin(env_begin_);
+  chunk->set_num_envs(e_total);
+  chunk->set_num_steps(steps);
+  const int64_t te = static_cast<int64_t>(steps) * e_total;
+  auto* obs = chunk->mutable_observations();
+  auto* act = chunk->mutable_actions();
+  obs->Resize(static_cast<int>(te * rl::kObsSize), 0.0f);
+  act->Resize(static_cast<int>(te * rl::kActionDim), 0.0f);
+  chunk->mutable_log_probs()->Resize(static_cast<int>(te), 0.0f);
+  chunk->mutable_values()->Resize(static_cast<int>(te), 0.0f);
+  chunk->mutable_rewards()->Resize(static_cast<int>(te), 0.0f);
+  chunk->mutable_truncation_values()->Resize(static_cast<int>(te), 0.0f);
+  chunk->mutable_last_values()->Resize(e_total, 0.0f);
+  std::string term(te, '\0'), trunc(te, '\0');
+  if (imitation) {
+    chunk->mutable_expert_means()->Resize(static_cast<int>(te * rl::kActionDim), 0.0f);
+    chunk->mutable_expert_values()->Resize(static_cast<int>(te), 0.0f);
+  }
+  for (const auto& g : groups_) {
+    const rl::RolloutBatch& b = g->batch;
+    const int off = g->begin - env_begin_;
+    for (int t = 0; t < steps; ++t) {
+      for (int e = 0; e < g->count; ++e) {
+        const int64_t src = static_cast<int64_t>(t) * g->count + e;
+        const int64_t dst = static_cast<int64_t>(t) * e_total + off + e;
+        std::copy_n(&b.observations[src * rl::kObsSize], rl::kObsSize,
+                    obs->mutable_data() + dst * rl::kObsSize);
+        std::copy_n(&b.actions[src * rl::kActionDim], rl::kActionDim,
+                    act->mutable_data() + dst * rl::kActionDim);
+        chunk->set_log_probs(static_cast<int>(dst), b.log_probs[src]);
+        chunk->set_values(static_cast<int>(dst), b.values[src]);
+        chunk->set_rewards(static_cast<int>(dst), b.rewards[src]);
+        chunk->set_truncation_values(static_cast<int>(dst), b.final_values[src]);
+        term[dst] = static_cast<char>(b.terminated[src]);
+        trunc[dst] = static_cast<char>(b.truncated[src]);
+        if (imitation) {
+          chunk->set_expert_means(static_cast<int>(dst * 2), b.expert_means[src * 2]);
+          chunk->set_expert_means(static_cast<int>(dst * 2 + 1), b.expert_means[src * 2 + 1]);
+          chunk->set_expert_values(static_cast<int>(dst), b.expert_values[src]);
+        }
+      }
+    }
+    for (int e = 0; e < g->count; ++e) chunk->set_last_values(off + e, b.last_values[e]);
+    for (const sim::FinishedEpisode& f : g->finished) {
+      proto::EpisodeSummary* s = chunk->add_episodes();
+      s->set_env(g->begin + f.env);
+      s->set_episode_return(f.stats.episode_return);
+      s->set_length(f.stats.length);
+      s->set_crashed(f.stats.crashed);
+      s->set_offroad(f.stats.offroad);
+      s->set_distance_m(f.stats.distance_m);
+      s->set_mean_speed_mps(f.stats.mean_speed_mps);
+    }
+    g->finished.clear();
+  }
+  chunk->set_terminated(std::move(term));
+  chunk->set_truncated(std::move(trunc));
+  chunk->set_actor_steps_per_s(steps_per_s_);
+  env_steps_ += te;
+  rate_steps_ += te;
+  const double dt = std::chrono::duration<double>(Clock::now() - rate_start_).count();
+  if (dt >= 1.0) {
+    steps_per_s_ = rate_steps_ / dt;
+    rate_steps_ = 0;
+    rate_start_ = Clock::now();
+  }
+}
+
+bool Actor::Send(const proto::TrajectoryChunk& chunk) {
+  zmq::message_t msg = service::ToMessage(chunk);
+  while (true) {
+    zmq::pollitem_t item{static_cast<void*>(*push_), 0, ZMQ_POLLOUT, 0};
+    zmq::poll(&item, 1, kSendPoll);
+    if ((item.revents & ZMQ_POLLOUT) && push_->send(msg, zmq::send_flags::dontwait)) return true;
+    // Blocked: the learner is busy (back-pressure) or away. Stay alive in its eyes meanwhile.
+    bool lost = false;
+    MaybeHeartbeat(&lost);
+    if (lost) return false;
+  }
+}
+
+absl::Status Actor::Run(const std::atomic<bool>* stop) {
+  bool registered = false;
+  rate_start_ = Clock::now();
+  proto::TrajectoryChunk chunk;
+  while (!stop->load()) {
+    if (!registered) {
+      absl::Status s = Register(stop);
+      if (s.code() == absl::StatusCode::kCancelled) break;
+      if (!s.ok()) return s;
+      registered = true;
+    }
+    DrainBroadcasts();
+    bool lost = false;
+    MaybeHeartbeat(&lost);
+    if (lost) {
+      registered = false;
+      continue;
+    }
+    if (weights_.done()) {
+      spdlog::info("actor {}: the learner has finished training; exiting", actor_id_);
+      return absl::OkStatus();
+    }
+    if (!ShouldProduce()) {
+      zmq::pollitem_t item{static_cast<void*>(*sub_), 0, ZMQ_POLLIN, 0};
+      zmq::poll(&item, 1, kIdlePoll);
+      continue;
+    }
+    Produce(&chunk);
+    ++sequence_;
+    ++chunks_in_batch_;
+    if (!Send(chunk)) {
+      spdlog::warn("actor {}: lost the learner while sending chunk {}; reconnecting", actor_id_,
+                   chunk.sequence());
+      registered = false;
+      continue;
+    }
+    ++chunks_sent_;
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace avdrl::actor

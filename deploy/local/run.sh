@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# One-machine launcher: a learner, N actors and (when built) an evaluator following the run.
+# Ctrl-C (or SIGTERM) stops them all cleanly: the learner writes a final checkpoint.
+#
+#   deploy/local/run.sh [--config C.pbtxt] [--run-dir D] [--actors N] [--envs E] [--resume]
+#                       [--port-base P] [--no-eval] [--bin DIR]
+#
+# Defaults: the paper preset (deploy/configs/paper.pbtxt), run dir runs/local-<time>, 1 actor per
+# core with the run's env copies split evenly, ports 5555-5557, binaries in build/bin.
+set -euo pipefail
+here=$(cd "$(dirname "$0")/../.." && pwd)
+
+config="$here/deploy/configs/paper.pbtxt"
+run_dir=""
+actors=$(nproc)
+envs=0
+resume=""
+port_base=5555
+eval=1
+bin="$here/build/bin"
+extra_learner=()
+
+usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
+while (($#)); do
+  case "$1" in
+    --config) config=$2; shift 2 ;;
+    --run-dir) run_dir=$2; shift 2 ;;
+    --actors) actors=$2; shift 2 ;;
+    --envs) envs=$2; shift 2 ;;
+    --resume) resume="--resume"; shift ;;
+    --port-base) port_base=$2; shift 2 ;;
+    --no-eval) eval=0; shift ;;
+    --bin) bin=$2; shift 2 ;;
+    --learner-arg) extra_learner+=("$2"); shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) echo "run.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+[ -n "$run_dir" ] || run_dir="$here/runs/local-$(date +%Y%m%d-%H%M%S)"
+for b in avdrl-learner avdrl-actor; do
+  [ -x "$bin/$b" ] || { echo "run.sh: $bin/$b not found: build first (scripts/setup.sh)" >&2; exit 1; }
+done
+[ -f "$config" ] || { echo "run.sh: config '$config' not found" >&2; exit 1; }
+mkdir -p "$run_dir/logs"
+
+control="tcp://127.0.0.1:$((port_base + 2))"
+pids=()
+cleanup() {
+  trap - INT TERM EXIT
+  echo "run.sh: stopping (learner writes its final checkpoint)..." >&2
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  for _ in $(seq 1 100); do  # up to 10 s, then force
+    alive=0
+    for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
+    ((alive)) || break
+    sleep 0.1
+  done
+  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+}
+trap cleanup INT TERM EXIT
+
+"$bin/avdrl-learner" --config "$config" --run-dir "$run_dir" $resume \
+  --trajectory-bind "tcp://127.0.0.1:$port_base" --weights-bind "tcp://127.0.0.1:$((port_base + 1))" \
+  --control-bind "$control" "${extra_learner[@]}" &
+learner=$!
+pids+=("$learner")
+
+# Wait until the learner answers on its control socket.
+for _ in $(seq 1 100); do
+  "$bin/avdrl-learner" status --connect "$control" --timeout-s 0.5 >/dev/null 2>&1 && break
+  kill -0 "$learner" 2>/dev/null || { echo "run.sh: the learner exited; see $run_dir/learner.log" >&2; exit 1; }
+  sleep 0.2
+done
+
+if [ "$envs" = 0 ]; then  # an even share of the run's env copies
+  total=$("$bin/avdrl-learner" status --connect "$control" --json | sed -n 's/.*"total_envs": *\([0-9]*\).*/\1/p')
+  envs=$(( ${total:-$actors} / actors ))
+  ((envs > 0)) || envs=1
+fi
+for i in $(seq 1 "$actors"); do
+  "$bin/avdrl-actor" --learner "$control" --envs "$envs" >"$run_dir/logs/actor-$i.log" 2>&1 &
+  pids+=("$!")
+done
+if ((eval)) && [ -x "$bin/avdrl-evaluator" ]; then
+  "$bin/avdrl-evaluator" run --follow "$control" --episodes 20 --out "$run_dir/eval" \
+    >"$run_dir/logs/evaluator.log" 2>&1 &
+  pids+=("$!")
+fi
+echo "run.sh: learner pid $learner, $actors actor(s); run dir $run_dir; Ctrl-C to stop" >&2
+
+# The learner exits by itself when training is done.
+set +e
+wait "$learner"
+rc=$?
+set -e
+pids=("${pids[@]:1}")
+cleanup
+echo "run.sh: done (learner exit code $rc); results in $run_dir" >&2
+exit "$rc"

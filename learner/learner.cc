@@ -1,0 +1,793 @@
+#include "learner/learner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <optional>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "common/nn/init.h"
+#include "common/nn/model_spec.h"
+#include "common/nn/policy_net.h"
+#include "common/rl/checkpoint.h"
+#include "common/rl/imitation.h"
+#include "common/rl/ppo.h"
+#include "common/rl/rollout.h"
+#include "common/rl/seeds.h"
+#include "common/rl/trainer.h"
+#include "common/sim/params.h"
+#include "common/util/proto_io.h"
+#include "google/protobuf/util/message_differencer.h"
+#include "learner/learner_server.h"
+#include "learner/learner_state.h"
+#include "learner/status_client.h"
+
+namespace avdrl::learner {
+namespace {
+
+using namespace std::chrono_literals;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr char kConfigName[] = "config.pbtxt";
+constexpr char kMetricsName[] = "metrics.csv";
+constexpr char kCheckpointsDir[] = "checkpoints";
+// How long the training thread waits for events before looking at the clock again.
+constexpr auto kEventWait = 50ms;
+// After training, how long the final "done" broadcast is given to reach the actors.
+constexpr auto kDoneGrace = 300ms;
+
+double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+// The columns the learner adds to avdrl-train's.
+const std::vector<std::string>& ServiceColumns() {
+  static const std::vector<std::string> cols = [] {
+    std::vector<std::string> c = {"lag_min", "lag_mean", "lag_max", "actors_alive",
+                                  "envs_in_batch", "wait_s"};
+    for (int r = 0; r < service::kNumRejects; ++r) {
+      c.push_back(absl::StrCat("dropped_", service::RejectName(static_cast<service::Reject>(r))));
+    }
+    return c;
+  }();
+  return cols;
+}
+
+std::string FormatValue(double v) {
+  if (std::isnan(v)) return "nan";
+  return absl::StrFormat("%.9g", v);
+}
+
+// Two configs describe the same run when they differ at most in the length of training and the
+// checkpointing cadence, or in the service sections (addresses, lag, chunking).
+bool SameRun(const proto::RunConfig& a, const proto::RunConfig& b) {
+  proto::RunConfig x = a, y = b;
+  for (proto::RunConfig* c : {&x, &y}) {
+    c->mutable_train()->clear_total_env_steps();
+    c->mutable_train()->clear_checkpoint_every_updates();
+    c->mutable_train()->clear_keep_checkpoints();
+    c->clear_learner();
+    c->clear_actor();
+  }
+  return google::protobuf::util::MessageDifferencer::Equivalent(x, y);
+}
+
+sim::EpisodeStats ToStats(const proto::EpisodeSummary& s) {
+  sim::EpisodeStats e;
+  e.episode_return = s.episode_return();
+  e.length = s.length();
+  e.crashed = s.crashed();
+  e.offroad = s.offroad();
+  e.distance_m = s.distance_m();
+  e.mean_speed_mps = s.mean_speed_mps();
+  return e;
+}
+
+class Learner {
+ public:
+  Learner(const proto::RunConfig& config, const LearnerOptions& options, zmq::context_t* context,
+          std::shared_ptr<spdlog::logger> log)
+      : config_(config),
+        options_(options),
+        context_(context),
+        log_(std::move(log)),
+        store_(absl::StrCat(options.run_dir, "/", kCheckpointsDir),
+               config.train().keep_checkpoints()),
+        state_(config.train().num_envs(),
+               std::chrono::milliseconds(static_cast<int64_t>(
+                   config.learner().heartbeat_interval_s() * 1000 *
+                   config.learner().heartbeat_liveness()))),
+        sync_(config.learner().max_policy_lag() == 0),
+        chunks_per_batch_(config.train().steps_per_env() / config.learner().chunk_steps()) {}
+
+  absl::Status Start();
+  absl::Status Run();
+  void Shutdown();
+
+ private:
+  bool StopRequested() const { return options_.stop != nullptr && options_.stop->load(); }
+  bool Done() const {
+    return state_ppo() && train_state_.counters.env_steps() >= config_.train().total_env_steps();
+  }
+  bool state_ppo() const { return train_state_.counters.phase() == proto::PHASE_PPO; }
+  void Publish(bool done);
+  bool TryActivate();
+  void HandleEvent(LearnerEvent& ev);
+  bool BatchComplete() const;
+  void Assemble();
+  absl::Status Train();
+  absl::Status WriteCheckpoint();
+  void UpdateStatus();
+  void MaybeProgress();
+  absl::Status WriteMetrics(std::map<std::string, double> row);
+  absl::StatusOr<proto::CheckpointReply> LoadCheckpoint(int64_t version) const;
+  void CountDrop(service::Reject r) {
+    std::lock_guard<std::mutex> lock(state_.mu);
+    state_.CountReject(r);
+  }
+
+  const proto::RunConfig config_;
+  const LearnerOptions options_;
+  zmq::context_t* context_;
+  std::shared_ptr<spdlog::logger> log_;
+  rl::CheckpointStore store_;
+  LearnerState state_;
+  std::unique_ptr<LearnerServer> server_;
+  const bool sync_;
+  const int chunks_per_batch_;
+
+  proto::ModelSpec spec_;
+  std::optional<nn::PolicyNet<float>> net_;
+  rl::TrainingState train_state_;
+  std::optional<proto::ModelWeights> expert_;
+  std::unique_ptr<rl::PpoUpdater> ppo_;
+  std::unique_ptr<rl::ImitationUpdater> imitation_;
+
+  // The batch being collected.
+  int64_t batch_id_ = 0;
+  bool batch_active_ = false;
+  struct Share {
+    int env_begin = 0, num_envs = 0;
+    std::vector<std::optional<proto::TrajectoryChunk>> chunks;  // sync: by chunk_index
+  };
+  std::map<uint32_t, Share> shares_;             // sync: the active actors' contributions
+  std::vector<proto::TrajectoryChunk> pool_;     // async: chunks in arrival order
+  int64_t pool_steps_ = 0;
+  rl::RolloutBatch batch_;
+  std::vector<int64_t> batch_lags_;
+  std::vector<proto::EpisodeSummary> episodes_;
+
+  rl::EpisodeWindow window_;
+  std::ofstream metrics_;
+  Clock::time_point start_ = Clock::now();
+  Clock::time_point batch_start_ = Clock::now();
+  Clock::time_point last_progress_ = Clock::now();
+  int64_t progress_steps_ = 0;
+  double steps_per_s_ = 0;
+  int64_t steps_accepted_ = 0;  // env steps in chunks taken into batches
+  int64_t last_checkpoint_version_ = -1;
+  std::string last_checkpoint_path_;
+  std::map<std::string, double> last_row_;  // the last metrics row (for the progress line)
+};
+
+absl::Status Learner::Start() {
+  const proto::TrainConfig& train = config_.train();
+  absl::StatusOr<proto::ModelSpec> spec = nn::MakeModelSpec(config_.model());
+  if (!spec.ok()) return spec.status();
+  spec_ = *spec;
+  absl::StatusOr<nn::PolicyNet<float>> net = nn::PolicyNet<float>::Create(spec_);
+  if (!net.ok()) return net.status();
+  net_.emplace(*net);
+  if (absl::StatusOr<sim::SimParams> p = sim::SimParams::FromProto(config_.sim()); !p.ok()) {
+    return p.status();
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(options_.run_dir, ec);
+  if (ec) {
+    return absl::InternalError(
+        absl::StrCat("cannot create run dir '", options_.run_dir, "': ", ec.message()));
+  }
+  const bool has_checkpoint = std::filesystem::exists(store_.LatestPath());
+  const nn::AdamOptions ppo_adam = rl::PpoOptions::FromProto(config_.ppo()).adam;
+  const nn::AdamOptions imitation_adam = rl::ImitationOptions::FromProto(config_.imitation()).adam;
+  if (options_.resume) {
+    if (!has_checkpoint) {
+      return absl::NotFoundError(absl::StrCat("--resume: no checkpoint at ", store_.LatestPath()));
+    }
+    absl::StatusOr<proto::Checkpoint> ckpt = rl::ReadCheckpoint(store_.LatestPath());
+    if (!ckpt.ok()) return ckpt.status();
+    if (!SameRun(ckpt->config(), config_)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "--resume: the config differs from the run's (", options_.run_dir, "/", kConfigName,
+          ") in more than train.total_env_steps / checkpoint_every_updates / keep_checkpoints "
+          "and the learner/actor sections"));
+    }
+    if (ckpt->spec().SerializeAsString() != spec_.SerializeAsString()) {
+      return absl::InvalidArgumentError("--resume: the checkpoint's model spec is not the config's");
+    }
+    const bool imitation = ckpt->counters().phase() == proto::PHASE_IMITATION;
+    train_state_ = rl::RestoreTrainingState(*ckpt, imitation ? imitation_adam : ppo_adam);
+    if (ckpt->has_expert()) expert_ = ckpt->expert();
+    last_checkpoint_version_ = train_state_.counters.policy_version();
+    last_checkpoint_path_ = store_.LatestPath();
+    log_->info("resumed {} at policy version {} ({} PPO env steps, {} imitation env steps)",
+               store_.LatestPath(), train_state_.counters.policy_version(),
+               train_state_.counters.env_steps(), train_state_.counters.imitation_env_steps());
+  } else {
+    if (has_checkpoint) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "run dir '", options_.run_dir, "' already holds a run (", store_.LatestPath(),
+          "); pass --resume to continue it or choose another --run-dir"));
+    }
+    train_state_.params = nn::InitialParameters(spec_, rl::InitSeed(train.seed()));
+    const bool imitation = train.imitation_env_steps() > 0;
+    train_state_.adam = nn::Adam(net_->num_params(), imitation ? imitation_adam : ppo_adam);
+    train_state_.counters.set_phase(imitation ? proto::PHASE_IMITATION : proto::PHASE_PPO);
+    train_state_.learner_rng = sim::Rng(rl::LearnerSeed(train.seed()));
+    // The actors own the action-noise streams; these are their initial states (a checkpoint of
+    // the learner can also be resumed by avdrl-train).
+    for (int i = 0; i < train.num_envs(); ++i) {
+      train_state_.noise_rngs.emplace_back(rl::ActionNoiseSeed(train.seed(), i));
+    }
+    if (absl::Status s = WriteTextProtoFile(absl::StrCat(options_.run_dir, "/", kConfigName), config_);
+        !s.ok()) {
+      return s;
+    }
+  }
+  if (train_state_.counters.phase() == proto::PHASE_IMITATION && !expert_.has_value()) {
+    absl::StatusOr<proto::ModelWeights> expert = rl::ReadExpertModel(train.expert_checkpoint());
+    if (!expert.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("train.expert_checkpoint: ", expert.status().message()));
+    }
+    expert_ = *expert;
+  }
+  ppo_ = std::make_unique<rl::PpoUpdater>(&*net_, rl::PpoOptions::FromProto(config_.ppo()));
+  imitation_ = std::make_unique<rl::ImitationUpdater>(
+      &*net_, rl::ImitationOptions::FromProto(config_.imitation()));
+
+  const std::string metrics_path = absl::StrCat(options_.run_dir, "/", kMetricsName);
+  const bool append = options_.resume && std::filesystem::exists(metrics_path);
+  metrics_.open(metrics_path, append ? std::ios::app : std::ios::trunc);
+  if (!metrics_) return absl::InternalError(absl::StrCat("cannot open '", metrics_path, "'"));
+  if (!append) metrics_ << absl::StrJoin(LearnerMetricsColumns(), ",") << "\n";
+
+  {
+    std::lock_guard<std::mutex> lock(state_.mu);
+    state_.config = config_;
+    if (expert_.has_value()) state_.expert = *expert_;
+    state_.sync = sync_;
+    state_.max_policy_lag = config_.learner().max_policy_lag();
+    state_.run_dir = options_.run_dir;
+  }
+  Publish(false);
+
+  ServerOptions so = ServerOptions::FromConfig(config_.learner());
+  so.socket_setup = options_.socket_setup;
+  so.load_checkpoint = [this](int64_t version) { return LoadCheckpoint(version); };
+  server_ = std::make_unique<LearnerServer>(context_, &state_, so);
+  if (absl::Status s = server_->Start(); !s.ok()) return s;
+  if (options_.on_bound) {
+    options_.on_bound(server_->trajectory_port(), server_->weights_port(), server_->control_port());
+  }
+  log_->info("model: {}, {} parameters; {} env slots x {} steps per update; {} mode{}",
+             nn::DescribeArchitecture(spec_), net_->num_params(), train.num_envs(),
+             train.steps_per_env(), sync_ ? "synchronous" : "asynchronous",
+             sync_ ? "" : absl::StrCat(" (max policy lag ", config_.learner().max_policy_lag(), ")"));
+  log_->info("listening: trajectories {} (port {}), weights {} (port {}), control {} (port {})",
+             config_.learner().trajectory_bind(), server_->trajectory_port(),
+             config_.learner().weights_bind(), server_->weights_port(),
+             config_.learner().control_bind(), server_->control_port());
+  return absl::OkStatus();
+}
+
+absl::StatusOr<proto::CheckpointReply> Learner::LoadCheckpoint(int64_t version) const {
+  const std::string path = version < 0 ? store_.LatestPath() : store_.NumberedPath(version);
+  absl::StatusOr<proto::Checkpoint> ckpt = rl::ReadCheckpoint(path);
+  if (!ckpt.ok()) {
+    if (version >= 0 && ckpt.status().code() == absl::StatusCode::kNotFound) {
+      std::vector<std::string> kept;
+      for (int64_t v : store_.List()) kept.push_back(std::to_string(v));
+      return absl::NotFoundError(absl::StrCat("no checkpoint of version ", version,
+                                              " (kept: ", absl::StrJoin(kept, ", "), ")"));
+    }
+    return ckpt.status();
+  }
+  proto::CheckpointReply reply;
+  reply.set_path(path);
+  *reply.mutable_checkpoint() = std::move(*ckpt);
+  return reply;
+}
+
+void Learner::Publish(bool done) {
+  std::lock_guard<std::mutex> lock(state_.mu);
+  proto::PolicyWeights& w = state_.weights;
+  w.set_protocol(service::kProtocolVersion);
+  w.set_version(train_state_.counters.policy_version());
+  w.set_phase(train_state_.counters.phase());
+  *w.mutable_policy()->mutable_spec() = spec_;
+  w.mutable_policy()->mutable_parameters()->Assign(train_state_.params.begin(),
+                                                   train_state_.params.end());
+  w.set_batch_id(batch_id_);
+  w.clear_active_actors();
+  if (sync_) {
+    for (const auto& [id, share] : shares_) w.add_active_actors(id);
+    w.set_chunks_per_batch(chunks_per_batch_);
+  } else {
+    w.set_chunks_per_batch(0);
+  }
+  w.set_done(done);
+  state_.active.clear();
+  if (sync_) {
+    for (const auto& [id, share] : shares_) state_.active.insert(id);
+  }
+  ++state_.publish_seq;
+}
+
+bool Learner::TryActivate() {
+  // Synchronous mode: the next batch is collected by every actor alive now.
+  std::map<uint32_t, Share> shares;
+  int envs = 0;
+  {
+    std::lock_guard<std::mutex> lock(state_.mu);
+    for (const auto& [id, a] : state_.registry.alive()) {
+      Share s;
+      s.env_begin = a.env_begin;
+      s.num_envs = a.num_envs;
+      s.chunks.resize(chunks_per_batch_);
+      shares.emplace(id, std::move(s));
+      envs += a.num_envs;
+    }
+  }
+  const int min_envs =
+      config_.learner().min_envs() > 0 ? config_.learner().min_envs() : config_.train().num_envs();
+  // The first batch waits for min_envs env copies; later ones take whoever is there.
+  const bool first = train_state_.counters.policy_version() == 0 && batch_id_ == 0;
+  if (shares.empty() || (first && envs < min_envs)) return false;
+  shares_ = std::move(shares);
+  ++batch_id_;
+  batch_active_ = true;
+  batch_start_ = Clock::now();
+  Publish(false);
+  return true;
+}
+
+void Learner::HandleEvent(LearnerEvent& ev) {
+  switch (ev.kind) {
+    case LearnerEvent::kActorJoined:
+      break;
+    case LearnerEvent::kActorDead:
+      if (sync_ && shares_.erase(ev.actor_id) > 0) {
+        log_->warn("actor {} died: batch {} goes on without its env copies", ev.actor_id, batch_id_);
+        std::lock_guard<std::mutex> lock(state_.mu);
+        state_.active.erase(ev.actor_id);
+      }
+      if (sync_ && shares_.empty()) batch_active_ = false;  // re-activated with whoever is alive
+      break;
+    case LearnerEvent::kChunk: {
+      proto::TrajectoryChunk& c = ev.chunk;
+      if (sync_) {
+        auto it = shares_.find(c.actor_id());
+        if (!batch_active_ || c.batch_id() != batch_id_ || it == shares_.end()) {
+          CountDrop(service::Reject::kStale);
+          return;
+        }
+        if (c.chunk_index() < 0 || c.chunk_index() >= chunks_per_batch_ ||
+            it->second.chunks[c.chunk_index()].has_value()) {
+          CountDrop(c.chunk_index() < 0 || c.chunk_index() >= chunks_per_batch_
+                        ? service::Reject::kShape
+                        : service::Reject::kDuplicate);
+          return;
+        }
+        it->second.chunks[c.chunk_index()] = std::move(c);
+      } else {
+        const int64_t lag = train_state_.counters.policy_version() - c.policy_version();
+        if (lag > config_.learner().max_policy_lag() || c.phase() != train_state_.counters.phase()) {
+          CountDrop(service::Reject::kStale);
+          return;
+        }
+        pool_steps_ += static_cast<int64_t>(c.num_steps()) * c.num_envs();
+        pool_.push_back(std::move(c));
+      }
+      break;
+    }
+  }
+}
+
+bool Learner::BatchComplete() const {
+  if (!sync_) {
+    return pool_steps_ >=
+           static_cast<int64_t>(config_.train().num_envs()) * config_.train().steps_per_env();
+  }
+  if (!batch_active_ || shares_.empty()) return false;
+  for (const auto& [id, s] : shares_) {
+    for (const auto& c : s.chunks) {
+      if (!c.has_value()) return false;
+    }
+  }
+  return true;
+}
+
+namespace {
+
+// Copies chunk `c` into columns [col, col + E) and steps [t0, t0 + T) of `b`.
+void Place(const proto::TrajectoryChunk& c, int t0, int col, bool imitation, rl::RolloutBatch* b) {
+  const int e_n = c.num_envs(), n = b->num_envs;
+  for (int t = 0; t < c.num_steps(); ++t) {
+    for (int e = 0; e < e_n; ++e) {
+      const int64_t src = static_cast<int64_t>(t) * e_n + e;
+      const int64_t dst = static_cast<int64_t>(t0 + t) * n + col + e;
+      std::copy_n(c.observations().data() + src * rl::kObsSize, rl::kObsSize,
+                  &b->observations[dst * rl::kObsSize]);
+      std::copy_n(c.actions().data() + src * rl::kActionDim, rl::kActionDim,
+                  &b->actions[dst * rl::kActionDim]);
+      b->log_probs[dst] = c.log_probs(static_cast<int>(src));
+      b->values[dst] = c.values(static_cast<int>(src));
+      b->rewards[dst] = c.rewards(static_cast<int>(src));
+      b->terminated[dst] = static_cast<uint8_t>(c.terminated()[src]);
+      b->truncated[dst] = static_cast<uint8_t>(c.truncated()[src]);
+      b->final_values[dst] = c.truncation_values(static_cast<int>(src));
+      if (imitation) {
+        b->expert_means[dst * 2] = c.expert_means(static_cast<int>(src * 2));
+        b->expert_means[dst * 2 + 1] = c.expert_means(static_cast<int>(src * 2 + 1));
+        b->expert_values[dst] = c.expert_values(static_cast<int>(src));
+      }
+    }
+  }
+}
+
+}  // namespace
+
+void Learner::Assemble() {
+  const bool imitation = train_state_.counters.phase() == proto::PHASE_IMITATION;
+  const int64_t version = train_state_.counters.policy_version();
+  batch_lags_.clear();
+  episodes_.clear();
+  if (sync_) {
+    // Columns in env-index order, then steps: the layout avdrl-train's collector produces.
+    std::vector<const Share*> order;
+    for (const auto& [id, s] : shares_) order.push_back(&s);
+    std::sort(order.begin(), order.end(),
+              [](const Share* a, const Share* b) { return a->env_begin < b->env_begin; });
+    int envs = 0;
+    for (const Share* s : order) envs += s->num_envs;
+    const int steps = config_.learner().chunk_steps();
+    batch_.Resize(steps * chunks_per_batch_, envs, imitation);
+    int col = 0;
+    for (const Share* s : order) {
+      for (int k = 0; k < chunks_per_batch_; ++k) {
+        const proto::TrajectoryChunk& c = *s->chunks[k];
+        Place(c, k * steps, col, imitation, &batch_);
+        batch_lags_.push_back(version - c.policy_version());
+        for (const auto& ep : c.episodes()) episodes_.push_back(ep);
+      }
+      const proto::TrajectoryChunk& last = *s->chunks.back();
+      for (int e = 0; e < s->num_envs; ++e) batch_.last_values[col + e] = last.last_values(e);
+      col += s->num_envs;
+    }
+    shares_.clear();
+    batch_active_ = false;
+  } else {
+    std::sort(pool_.begin(), pool_.end(), [](const auto& a, const auto& b) {
+      return a.actor_id() != b.actor_id() ? a.actor_id() < b.actor_id() : a.sequence() < b.sequence();
+    });
+    // Each chunk's env copies are columns of their own (GAE runs within a column).
+    const int steps = config_.learner().chunk_steps();
+    int envs = 0;
+    for (const auto& c : pool_) envs += c.num_envs();
+    batch_.Resize(steps, envs, imitation);
+    int col = 0;
+    for (const auto& c : pool_) {
+      Place(c, 0, col, imitation, &batch_);
+      for (int e = 0; e < c.num_envs(); ++e) batch_.last_values[col + e] = c.last_values(e);
+      col += c.num_envs();
+      batch_lags_.push_back(version - c.policy_version());
+      for (const auto& ep : c.episodes()) episodes_.push_back(ep);
+    }
+    pool_.clear();
+    pool_steps_ = 0;
+  }
+}
+
+absl::Status Learner::Train() {
+  const auto t0 = Clock::now();
+  const double wait_s = Seconds(batch_start_, t0);
+  Assemble();
+  if (absl::Status s = rl::ValidateRolloutBatch(
+          batch_, train_state_.counters.phase() == proto::PHASE_IMITATION);
+      !s.ok()) {
+    return absl::InternalError(absl::StrCat("assembled an invalid batch: ", s.message()));
+  }
+  std::map<std::string, double> row;
+  const proto::TrainConfig& train = config_.train();
+  steps_accepted_ += batch_.size();
+  if (train_state_.counters.phase() == proto::PHASE_IMITATION) {
+    const rl::ImitationStats st =
+        imitation_->Update(batch_, &train_state_.params, &train_state_.adam, &train_state_.learner_rng);
+    train_state_.counters.set_imitation_env_steps(train_state_.counters.imitation_env_steps() +
+                                                  batch_.size());
+    train_state_.counters.set_imitation_updates(train_state_.counters.imitation_updates() + 1);
+    row["learning_rate"] = st.learning_rate;
+    row["imitation_loss"] = st.loss;
+    row["action_mse"] = st.action_mse;
+    row["value_mse"] = st.value_mse;
+    row["grad_norm"] = st.grad_norm;
+  } else {
+    train_state_.counters.set_env_steps(train_state_.counters.env_steps() + batch_.size());
+    const double lr = rl::PpoLearningRate(ppo_->options(), train_state_.counters.env_steps(),
+                                          train.total_env_steps());
+    const rl::PpoStats st =
+        ppo_->Update(batch_, lr, &train_state_.params, &train_state_.adam, &train_state_.learner_rng);
+    train_state_.counters.set_updates(train_state_.counters.updates() + 1);
+    row["learning_rate"] = st.learning_rate;
+    row["policy_loss"] = st.policy_loss;
+    row["value_loss"] = st.value_loss;
+    row["entropy"] = st.entropy;
+    row["approx_kl"] = st.approx_kl;
+    row["clip_fraction"] = st.clip_fraction;
+    row["explained_variance"] = st.explained_variance;
+    row["grad_norm"] = st.grad_norm;
+    row["first_ratio_deviation"] = st.first_minibatch_max_abs_ratio_deviation;
+    row["early_stopped"] = st.early_stopped ? 1 : 0;
+    if (sync_ && st.first_minibatch_max_abs_ratio_deviation != 0) {
+      log_->warn("first minibatch ratio deviates from 1 by {} (the batch is not on-policy)",
+                 st.first_minibatch_max_abs_ratio_deviation);
+    }
+  }
+  const auto t1 = Clock::now();
+  train_state_.counters.set_policy_version(train_state_.counters.policy_version() + 1);
+  train_state_.counters.set_episodes(train_state_.counters.episodes() +
+                                     static_cast<int64_t>(episodes_.size()));
+  double ret = 0, len = 0;
+  for (const auto& ep : episodes_) {
+    window_.Add(ToStats(ep));
+    ret += ep.episode_return();
+    len += ep.length();
+  }
+  if (train_state_.counters.phase() == proto::PHASE_IMITATION &&
+      train_state_.counters.imitation_env_steps() >= train.imitation_env_steps()) {
+    // As avdrl-train: PPO starts from the imitated weights with a fresh optimiser.
+    train_state_.counters.set_phase(proto::PHASE_PPO);
+    train_state_.adam = nn::Adam(net_->num_params(), rl::PpoOptions::FromProto(config_.ppo()).adam);
+    log_->info("imitation done after {} env steps; PPO starts (actors switch to the student)",
+               train_state_.counters.imitation_env_steps());
+    window_ = rl::EpisodeWindow();
+  }
+  // The metrics row.
+  row["policy_version"] = static_cast<double>(train_state_.counters.policy_version());
+  row["phase"] = static_cast<double>(train_state_.counters.phase());
+  row["env_steps"] = static_cast<double>(train_state_.counters.env_steps());
+  row["imitation_env_steps"] = static_cast<double>(train_state_.counters.imitation_env_steps());
+  row["wall_s"] = Seconds(start_, t1);
+  row["collect_s"] = wait_s;
+  row["update_s"] = Seconds(t0, t1);
+  row["steps_per_s"] = static_cast<double>(batch_.size()) / std::max(1e-9, wait_s + Seconds(t0, t1));
+  const float* log_std = train_state_.params.data() + net_->log_std_offset();
+  row["log_std_mean"] = 0.5 * (log_std[0] + log_std[1]);
+  row["episodes"] = static_cast<double>(episodes_.size());
+  if (!episodes_.empty()) {
+    row["ep_return_mean"] = ret / static_cast<double>(episodes_.size());
+    row["ep_length_mean"] = len / static_cast<double>(episodes_.size());
+  }
+  row["ep_return_mean100"] = window_.MeanReturn();
+  row["ep_length_mean100"] = window_.MeanLength();
+  row["crash_rate100"] = window_.CrashRate();
+  row["offroad_rate100"] = window_.OffroadRate();
+  row["speed_mean100_mps"] = window_.MeanSpeedMps();
+  row["distance_mean100_m"] = window_.MeanDistanceM();
+  if (!batch_lags_.empty()) {
+    double sum = 0;
+    for (int64_t l : batch_lags_) sum += static_cast<double>(l);
+    row["lag_min"] = static_cast<double>(*std::min_element(batch_lags_.begin(), batch_lags_.end()));
+    row["lag_max"] = static_cast<double>(*std::max_element(batch_lags_.begin(), batch_lags_.end()));
+    row["lag_mean"] = sum / static_cast<double>(batch_lags_.size());
+  }
+  row["envs_in_batch"] = batch_.num_envs;
+  row["wait_s"] = wait_s;
+  {
+    std::lock_guard<std::mutex> lock(state_.mu);
+    row["actors_alive"] = state_.registry.alive_count();
+    for (int r = 0; r < service::kNumRejects; ++r) {
+      row[absl::StrCat("dropped_", service::RejectName(static_cast<service::Reject>(r)))] =
+          static_cast<double>(state_.rejected[r]);
+    }
+  }
+  last_row_ = row;
+  if (absl::Status s = WriteMetrics(row); !s.ok()) return s;
+  const int every = train.checkpoint_every_updates();
+  if (every > 0 && train_state_.counters.policy_version() % every == 0) {
+    if (absl::Status s = WriteCheckpoint(); !s.ok()) return s;
+  }
+  batch_start_ = Clock::now();
+  return absl::OkStatus();
+}
+
+absl::Status Learner::WriteMetrics(std::map<std::string, double> row) {
+  std::vector<std::string> cells;
+  for (const std::string& col : LearnerMetricsColumns()) {
+    auto it = row.find(col);
+    cells.push_back(FormatValue(it == row.end() ? kNaN : it->second));
+  }
+  metrics_ << absl::StrJoin(cells, ",") << "\n";
+  metrics_.flush();
+  if (!metrics_) return absl::InternalError("writing metrics.csv failed");
+  return absl::OkStatus();
+}
+
+absl::Status Learner::WriteCheckpoint() {
+  const int64_t version = train_state_.counters.policy_version();
+  const proto::Checkpoint ckpt = rl::MakeCheckpoint(config_, spec_, train_state_,
+                                                    expert_.has_value() ? &*expert_ : nullptr);
+  if (absl::Status s = store_.Save(ckpt, version); !s.ok()) return s;
+  last_checkpoint_version_ = version;
+  last_checkpoint_path_ = store_.NumberedPath(version);
+  log_->info("checkpoint {}", last_checkpoint_path_);
+  return absl::OkStatus();
+}
+
+void Learner::UpdateStatus() {
+  std::lock_guard<std::mutex> lock(state_.mu);
+  proto::Status& s = state_.status;
+  s.set_phase(train_state_.counters.phase());
+  s.set_version(train_state_.counters.policy_version());
+  s.set_env_steps(train_state_.counters.env_steps() + train_state_.counters.imitation_env_steps());
+  s.set_target_env_steps(config_.train().total_env_steps() + config_.train().imitation_env_steps());
+  s.set_steps_per_s(steps_per_s_);
+  s.set_last_checkpoint(last_checkpoint_path_);
+  s.set_last_checkpoint_version(last_checkpoint_version_);
+  s.set_uptime_s(Seconds(start_, Clock::now()));
+  s.set_run_dir(options_.run_dir);
+  s.set_done(Done());
+}
+
+void Learner::MaybeProgress() {
+  const auto now = Clock::now();
+  const double dt = Seconds(last_progress_, now);
+  if (dt < config_.learner().progress_interval_s()) return;
+  // Steps in batches trained on, plus the chunks waiting, per second.
+  int64_t pending = pool_steps_;
+  for (const auto& [id, s] : shares_) {
+    for (const auto& c : s.chunks) {
+      if (c.has_value()) pending += static_cast<int64_t>(c->num_steps()) * c->num_envs();
+    }
+  }
+  const int64_t seen = steps_accepted_ + pending;
+  steps_per_s_ = static_cast<double>(seen - progress_steps_) / dt;
+  progress_steps_ = seen;
+  last_progress_ = now;
+  const int64_t done = train_state_.counters.env_steps() + train_state_.counters.imitation_env_steps();
+  const int64_t target = config_.train().total_env_steps() + config_.train().imitation_env_steps();
+  const double eta = steps_per_s_ > 0 ? static_cast<double>(target - done) / steps_per_s_ : kNaN;
+  int alive;
+  {
+    std::lock_guard<std::mutex> lock(state_.mu);
+    alive = state_.registry.alive_count();
+  }
+  auto get = [&](const char* k) {
+    auto it = last_row_.find(k);
+    return it == last_row_.end() ? kNaN : it->second;
+  };
+  log_->info(
+      "[{}] v{} | steps {}/{} ({:.1f}%) | {:.0f} steps/s | ETA {} | return100 {:.2f} crash {:.2f} | "
+      "lag {}/{:.1f}/{} | actors {}",
+      PhaseName(train_state_.counters.phase()), train_state_.counters.policy_version(), done, target,
+      100.0 * done / std::max<int64_t>(target, 1), steps_per_s_,
+      std::isnan(eta) ? std::string("-") : absl::StrFormat("%.0f s", eta), window_.MeanReturn(),
+      window_.CrashRate(), FormatValue(get("lag_min")), get("lag_mean"), FormatValue(get("lag_max")),
+      alive);
+}
+
+absl::Status Learner::Run() {
+  if (sync_) TryActivate();
+  std::vector<LearnerEvent> events;
+  while (!Done() && !StopRequested()) {
+    events.clear();
+    {
+      std::unique_lock<std::mutex> lock(state_.mu);
+      state_.events_cv.wait_for(lock, kEventWait, [&] { return !state_.events.empty(); });
+      while (!state_.events.empty()) {
+        events.push_back(std::move(state_.events.front()));
+        state_.events.pop_front();
+      }
+    }
+    for (LearnerEvent& ev : events) HandleEvent(ev);
+    if (sync_ && !batch_active_) TryActivate();
+    if (BatchComplete()) {
+      if (absl::Status s = Train(); !s.ok()) return s;
+      if (Done()) break;
+      if (sync_) {
+        if (!TryActivate()) Publish(false);  // nobody alive: publish the version anyway
+      } else {
+        Publish(false);
+      }
+    }
+    if (options_.checkpoint_now != nullptr && options_.checkpoint_now->exchange(false)) {
+      log_->info("checkpoint requested (signal)");
+      if (absl::Status s = WriteCheckpoint(); !s.ok()) return s;
+    }
+    UpdateStatus();
+    MaybeProgress();
+  }
+  if (train_state_.counters.policy_version() != last_checkpoint_version_) {
+    if (absl::Status s = WriteCheckpoint(); !s.ok()) return s;
+  }
+  UpdateStatus();
+  log_->info("{} after {} PPO env steps, {} imitation env steps, {} episodes, {:.1f} s",
+             StopRequested() ? "stopped" : "done", train_state_.counters.env_steps(),
+             train_state_.counters.imitation_env_steps(), train_state_.counters.episodes(),
+             Seconds(start_, Clock::now()));
+  if (Done()) {
+    Publish(true);  // tells the actors to exit
+    std::this_thread::sleep_for(kDoneGrace);
+  }
+  return absl::OkStatus();
+}
+
+void Learner::Shutdown() {
+  if (server_) server_->Stop();
+}
+
+}  // namespace
+
+const std::vector<std::string>& LearnerMetricsColumns() {
+  static const std::vector<std::string> cols = [] {
+    std::vector<std::string> c = rl::MetricsColumns();
+    for (const std::string& s : ServiceColumns()) c.push_back(s);
+    return c;
+  }();
+  return cols;
+}
+
+absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
+  const proto::LearnerConfig& l = config.learner();
+  const proto::TrainConfig& t = config.train();
+  auto bad = [](const std::string& field, const std::string& why) {
+    return absl::InvalidArgumentError(absl::StrCat(field, " is invalid: ", why));
+  };
+  if (l.max_policy_lag() < 0) return bad("learner.max_policy_lag", "must be >= 0");
+  if (l.chunk_steps() < 1) return bad("learner.chunk_steps", "must be >= 1");
+  if (t.steps_per_env() % l.chunk_steps() != 0) {
+    return bad("learner.chunk_steps", absl::StrCat(l.chunk_steps(), " must divide train.steps_per_env (",
+                                                   t.steps_per_env(), ")"));
+  }
+  if (l.min_envs() < 0 || l.min_envs() > t.num_envs()) {
+    return bad("learner.min_envs", absl::StrCat(l.min_envs(), " must be in [0, train.num_envs = ",
+                                                t.num_envs(), "]"));
+  }
+  if (!(l.heartbeat_interval_s() > 0)) return bad("learner.heartbeat_interval_s", "must be > 0");
+  if (l.heartbeat_liveness() < 1) return bad("learner.heartbeat_liveness", "must be >= 1");
+  if (l.max_message_mb() < 1) return bad("learner.max_message_mb", "must be >= 1");
+  if (l.receive_hwm() < 1) return bad("learner.receive_hwm", "must be >= 1");
+  if (l.chunk_queue() < 1) return bad("learner.chunk_queue", "must be >= 1");
+  if (!(l.linger_s() >= 0)) return bad("learner.linger_s", "must be >= 0");
+  if (!(l.progress_interval_s() > 0)) return bad("learner.progress_interval_s", "must be > 0");
+  const proto::ActorConfig& a = config.actor();
+  if (a.send_hwm() < 1) return bad("actor.send_hwm", "must be >= 1");
+  if (!(a.request_timeout_s() > 0)) return bad("actor.request_timeout_s", "must be > 0");
+  if (!(a.reconnect_max_s() > 0)) return bad("actor.reconnect_max_s", "must be > 0");
+  // A chunk must fit the learner's message limit (about 170 bytes per env step, plus slack).
+  const int64_t chunk_bytes = int64_t{l.chunk_steps()} * t.num_envs() * 200;
+  if (chunk_bytes > (int64_t{l.max_message_mb()} << 20)) {
+    return bad("learner.max_message_mb", absl::StrCat("a chunk of ", l.chunk_steps(), " steps x ",
+                                                      t.num_envs(), " envs needs about ",
+                                                      chunk_bytes >> 20, " MiB"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunLearner(const proto::RunConfig& config, const LearnerOptions& options,
+                        zmq::context_t* context, const std::shared_ptr<spdlog::logger>& log) {
+  Learner learner(config, options, context, log);
+  absl::Status s = learner.Start();
+  if (s.ok()) s = learner.Run();
+  learner.Shutdown();
+  return s;
+}
+
+}  // namespace avdrl::learner

@@ -1,0 +1,60 @@
+// The distributed learner: owns the run. It serves actors through LearnerServer (its network
+// thread) and, on the calling thread, assembles batches from their chunks and trains with exactly
+// the pieces avdrl-train uses (rl::ImitationUpdater, rl::PpoUpdater, rl::CheckpointStore, the same
+// seeds), publishing every new version.
+//
+// Synchronous mode (learner.max_policy_lag 0): each version collects one batch from the actors
+// active when it is published (listed in the broadcast): train.steps_per_env steps of each of their
+// env copies, in chunks of learner.chunk_steps, assembled by env index then step. Given the same
+// config, seed and actor layout the run is bit-identical whatever the timing (and equal to
+// avdrl-train's when the actors cover all train.num_envs copies). An actor that dies drops out of
+// the batch; one that joins contributes from the next version.
+// Asynchronous mode (lag k > 0): actors never wait; a batch is any train.num_envs x
+// train.steps_per_env steps of chunks at most k versions old, ordered by (actor, sequence).
+//
+// Run dir: config.pbtxt, checkpoints/ (ckpt-<version>.pb, the newest train.keep_checkpoints, and
+// latest.pb), metrics.csv (a row per update), learner.log (the console log).
+#ifndef AVDRL_LEARNER_LEARNER_H_
+#define AVDRL_LEARNER_LEARNER_H_
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "absl/status/status.h"
+#include "proto/run.pb.h"
+#include "spdlog/logger.h"
+#include "zmq.hpp"
+
+namespace avdrl::learner {
+
+struct LearnerOptions {
+  std::string run_dir;
+  bool resume = false;
+  // Set by signal handlers: finish (checkpoint and exit). checkpoint_now: write a checkpoint at
+  // the next opportunity and go on (Slurm's USR1 before a requeue sets both).
+  const std::atomic<bool>* stop = nullptr;
+  std::atomic<bool>* checkpoint_now = nullptr;
+  // Sets security options on each learner socket before it binds (CURVE, ZAP).
+  std::function<void(zmq::socket_t&)> socket_setup;
+  // Called once the sockets are bound, with the ports (tests bind tcp://127.0.0.1:*).
+  std::function<void(int trajectory, int weights, int control)> on_bound;
+};
+
+// Checks the service sections against the rest of the config (chunk_steps divides steps_per_env,
+// min_envs <= num_envs, positive intervals ...). InvalidArgument naming the field.
+absl::Status ValidateServiceConfig(const proto::RunConfig& config);
+
+// Runs the learner to the end of training (or until *stop). REQUIRES: rl::ValidateRunConfig and
+// ValidateServiceConfig pass. Errors: bind failures (Unavailable, naming the address), a run dir
+// that holds a run without --resume (FailedPrecondition), checkpoint/config mismatches on resume.
+absl::Status RunLearner(const proto::RunConfig& config, const LearnerOptions& options,
+                        zmq::context_t* context, const std::shared_ptr<spdlog::logger>& log);
+
+// The metrics.csv header of the learner: avdrl-train's columns, then the service's.
+const std::vector<std::string>& LearnerMetricsColumns();
+
+}  // namespace avdrl::learner
+
+#endif  // AVDRL_LEARNER_LEARNER_H_

@@ -1,0 +1,71 @@
+#include "learner/status_client.h"
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/service/control_client.h"
+#include "google/protobuf/util/json_util.h"
+
+namespace avdrl::learner {
+
+const char* PhaseName(proto::TrainingPhase phase) {
+  switch (phase) {
+    case proto::PHASE_IMITATION: return "imitation";
+    case proto::PHASE_PPO: return "ppo";
+    default: return "starting";
+  }
+}
+
+absl::StatusOr<proto::Status> FetchStatus(zmq::context_t* context, const std::string& endpoint,
+                                          std::chrono::milliseconds timeout) {
+  service::ControlClient client(context, endpoint);
+  proto::Envelope req;
+  req.mutable_get_status();
+  absl::StatusOr<proto::Envelope> rep = client.Request(std::move(req), timeout);
+  if (!rep.ok()) return rep.status();
+  if (rep->has_error()) {
+    return absl::InternalError(absl::StrCat("learner error: ", rep->error().message()));
+  }
+  if (!rep->has_status()) return absl::InternalError("the learner's reply carries no status");
+  return rep->status();
+}
+
+std::string FormatStatus(const proto::Status& s) {
+  std::string out = absl::StrFormat(
+      "phase: %s%s\nversion: %d\nsteps: %d / %d (%.1f%%)\nsteps/s: %.0f\nuptime: %.0f s\n"
+      "run dir: %s\n",
+      PhaseName(s.phase()), s.done() ? " (done)" : "", s.version(), s.env_steps(),
+      s.target_env_steps(),
+      s.target_env_steps() > 0 ? 100.0 * s.env_steps() / s.target_env_steps() : 0.0,
+      s.steps_per_s(), s.uptime_s(), s.run_dir());
+  absl::StrAppendFormat(&out, "last checkpoint: %s (version %d)\n",
+                        s.last_checkpoint().empty() ? "none" : s.last_checkpoint(),
+                        s.last_checkpoint_version());
+  absl::StrAppendFormat(&out, "actors alive: %d\n", s.actors_alive());
+  for (const proto::ActorStatus& a : s.actors()) {
+    absl::StrAppendFormat(&out,
+                          "  actor %-3d %-20s envs [%d, %d)  version %d  %.0f steps/s  "
+                          "last heartbeat %.1f s ago\n",
+                          a.actor_id(), a.hostname(), a.env_begin(), a.env_begin() + a.num_envs(),
+                          a.version(), a.steps_per_s(), a.last_heartbeat_age_s());
+  }
+  int64_t rejected = 0;
+  for (const auto& [reason, n] : s.rejected()) rejected += n;
+  absl::StrAppendFormat(&out, "rejected messages: %d", rejected);
+  for (const auto& [reason, n] : s.rejected()) {
+    if (n > 0) absl::StrAppendFormat(&out, "  %s=%d", reason, n);
+  }
+  out += "\n";
+  return out;
+}
+
+std::string StatusToJson(const proto::Status& s) {
+  std::string json;
+  google::protobuf::util::JsonPrintOptions options;
+  options.add_whitespace = true;
+  options.always_print_primitive_fields = true;
+  options.preserve_proto_field_names = true;
+  (void)google::protobuf::util::MessageToJsonString(s, &json, options);
+  return json;
+}
+
+}  // namespace avdrl::learner

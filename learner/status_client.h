@@ -1,0 +1,30 @@
+// `avdrl-learner status`: asks a running learner for its live state and formats it.
+#ifndef AVDRL_LEARNER_STATUS_CLIENT_H_
+#define AVDRL_LEARNER_STATUS_CLIENT_H_
+
+#include <chrono>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "proto/wire.pb.h"
+#include "zmq.hpp"
+
+namespace avdrl::learner {
+
+// GetStatus over the control socket at `endpoint`, with a deadline. DeadlineExceeded/Unavailable
+// when the learner does not answer in time.
+absl::StatusOr<proto::Status> FetchStatus(zmq::context_t* context, const std::string& endpoint,
+                                          std::chrono::milliseconds timeout);
+
+// Human-readable: phase, version, steps and target, steps/s, actors (with heartbeat ages), the last
+// checkpoint, rejected messages.
+std::string FormatStatus(const proto::Status& status);
+
+// The same as JSON (protobuf's JSON mapping).
+std::string StatusToJson(const proto::Status& status);
+
+const char* PhaseName(proto::TrainingPhase phase);
+
+}  // namespace avdrl::learner
+
+#endif  // AVDRL_LEARNER_STATUS_CLIENT_H_
