@@ -19,3 +19,6 @@ avdrl_add_library(avdrl_nn
     absl::statusor
     absl::strings
 )
+
+# Adam's loop uses std::sqrt; without errno semantics GCC vectorises it with the exact vsqrtps.
+set_source_files_properties(adam.cc PROPERTIES COMPILE_OPTIONS -fno-math-errno)

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <utility>
 
-#include "common/nn/eigen.h"
 #include "absl/strings/str_cat.h"
 
 namespace avdrl::nn {
@@ -21,14 +20,19 @@ void Adam::Step(const float* grad, double lr, float* params) {
   const float step_size = static_cast<float>(lr / (1.0 - std::pow(options_.beta1, t)));
   const float bias_correction2_sqrt = static_cast<float>(std::sqrt(1.0 - std::pow(options_.beta2, t)));
   const float eps = static_cast<float>(options_.eps);
-  const Eigen::Index n = static_cast<Eigen::Index>(m_.size());
-  Eigen::Map<const Eigen::ArrayXf> g(grad, n);
-  Eigen::Map<Eigen::ArrayXf> m(m_.data(), n);
-  Eigen::Map<Eigen::ArrayXf> v(v_.data(), n);
-  Eigen::Map<Eigen::ArrayXf> p(params, n);
-  m = b1 * m + (1.0f - b1) * g;
-  v = b2 * v + (1.0f - b2) * g * g;
-  p -= step_size * m / (v.sqrt() / bias_correction2_sqrt + eps);
+  // A plain loop of correctly rounded IEEE operations (std::sqrt, not Eigen's fast approximate
+  // psqrt, whose results differ from the scalar path's, so that Eigen's alignment peeling would
+  // make the update depend on where the vectors were allocated). adam.cc is compiled with
+  // -fno-math-errno so that the loop still vectorises (vsqrtps is exact too).
+  const size_t n = m_.size();
+  float* m = m_.data();
+  float* v = v_.data();
+  for (size_t k = 0; k < n; ++k) {
+    const float g = grad[k];
+    m[k] = b1 * m[k] + (1.0f - b1) * g;
+    v[k] = b2 * v[k] + (1.0f - b2) * g * g;
+    params[k] -= step_size * m[k] / (std::sqrt(v[k]) / bias_correction2_sqrt + eps);
+  }
 }
 
 absl::Status Adam::Restore(std::vector<float> m, std::vector<float> v, int64_t step) {

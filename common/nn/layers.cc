@@ -45,8 +45,11 @@ void Dense<T>::AccumulateParamGrad(const Eigen::Ref<const Matrix<T>>& x,
   Eigen::Map<Matrix<T>> gw(grad + weight_offset_, out_, in_);  // (out x in)
   gw.noalias() += dz * x.transpose();
   if (bias_offset_ >= 0) {
+    // Column by column, not dz.rowwise().sum(): Eigen's partial reduction sums a row in a
+    // different order on its SIMD and scalar paths, and which rows take which path depends on
+    // the address of `grad`, which would make the result depend on the allocation.
     Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>> gb(grad + bias_offset_, out_);
-    gb += dz.rowwise().sum();
+    for (Eigen::Index c = 0; c < dz.cols(); ++c) gb += dz.col(c);
   }
 }
 

@@ -10,3 +10,8 @@ avdrl_add_test(avdrl_nn_test
   DEPS avdrl_nn
 )
 
+
+avdrl_add_benchmark(avdrl_nn_bench
+  SOURCES nn_bench.cc
+  DEPS avdrl_nn
+)

@@ -1,0 +1,179 @@
+#include "common/rl/checkpoint.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <system_error>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/nn/model_spec.h"
+#include "common/util/proto_io.h"
+
+namespace avdrl::rl {
+namespace {
+
+constexpr char kLatestName[] = "latest.pb";
+constexpr char kPrefix[] = "ckpt-";
+constexpr char kSuffix[] = ".pb";
+
+template <typename Repeated>
+absl::Status CheckFinite(const Repeated& values, int64_t expected, const std::string& what) {
+  if (values.size() != expected) {
+    return absl::DataLossError(
+        absl::StrCat("checkpoint ", what, " has ", values.size(), " values, expected ", expected));
+  }
+  for (int k = 0; k < values.size(); ++k) {
+    if (!std::isfinite(values.Get(k))) {
+      return absl::DataLossError(absl::StrCat("checkpoint ", what, "[", k, "] is not finite"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckModel(const proto::ModelSpec& spec, const google::protobuf::RepeatedField<float>& params,
+                        const std::string& what) {
+  if (absl::Status s = nn::ValidateModelSpec(spec); !s.ok()) {
+    return absl::DataLossError(absl::StrCat("checkpoint ", what, " spec: ", s.message()));
+  }
+  return CheckFinite(params, spec.parameter_count(), what + " parameters");
+}
+
+bool ParseNumber(const std::string& name, int64_t* number) {
+  const std::string prefix = kPrefix, suffix = kSuffix;
+  if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
+      name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0) {
+    return false;
+  }
+  const std::string digits = name.substr(prefix.size(), name.size() - prefix.size() - suffix.size());
+  if (digits.empty() || !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    return false;
+  }
+  *number = std::stoll(digits);
+  return true;
+}
+
+}  // namespace
+
+proto::Checkpoint MakeCheckpoint(const proto::RunConfig& config, const proto::ModelSpec& spec,
+                                 const TrainingState& state, const proto::ModelWeights* expert) {
+  proto::Checkpoint c;
+  c.set_format_version(kCheckpointFormatVersion);
+  *c.mutable_config() = config;
+  *c.mutable_spec() = spec;
+  c.mutable_parameters()->Add(state.params.begin(), state.params.end());
+  proto::AdamState* adam = c.mutable_adam();
+  adam->mutable_m()->Add(state.adam.m().begin(), state.adam.m().end());
+  adam->mutable_v()->Add(state.adam.v().begin(), state.adam.v().end());
+  adam->set_step(state.adam.step());
+  *c.mutable_counters() = state.counters;
+  c.mutable_rng()->set_learner(state.learner_rng.SaveState());
+  for (const sim::Rng& r : state.noise_rngs) c.mutable_rng()->add_action_noise(r.SaveState());
+  if (expert != nullptr) *c.mutable_expert() = *expert;
+  return c;
+}
+
+absl::Status ValidateCheckpoint(const proto::Checkpoint& c) {
+  if (c.format_version() != kCheckpointFormatVersion) {
+    return absl::DataLossError(absl::StrCat("checkpoint format_version ", c.format_version(),
+                                            " is not supported (", kCheckpointFormatVersion, " is)"));
+  }
+  if (absl::Status s = CheckModel(c.spec(), c.parameters(), "model"); !s.ok()) return s;
+  const int64_t n = c.spec().parameter_count();
+  if (absl::Status s = CheckFinite(c.adam().m(), n, "adam.m"); !s.ok()) return s;
+  if (absl::Status s = CheckFinite(c.adam().v(), n, "adam.v"); !s.ok()) return s;
+  if (c.adam().step() < 0) return absl::DataLossError("checkpoint adam.step is negative");
+  sim::Rng probe;
+  if (!probe.LoadState(c.rng().learner())) {
+    return absl::DataLossError("checkpoint rng.learner does not parse");
+  }
+  for (int k = 0; k < c.rng().action_noise_size(); ++k) {
+    if (!probe.LoadState(c.rng().action_noise(k))) {
+      return absl::DataLossError(absl::StrCat("checkpoint rng.action_noise[", k, "] does not parse"));
+    }
+  }
+  if (c.has_expert()) {
+    if (absl::Status s = CheckModel(c.expert().spec(), c.expert().parameters(), "expert"); !s.ok()) {
+      return s;
+    }
+  }
+  return absl::OkStatus();
+}
+
+TrainingState RestoreTrainingState(const proto::Checkpoint& c, const nn::AdamOptions& adam_options) {
+  TrainingState s;
+  s.params.assign(c.parameters().begin(), c.parameters().end());
+  s.adam = nn::Adam(static_cast<int64_t>(s.params.size()), adam_options);
+  // Sizes were validated.
+  (void)s.adam.Restore(std::vector<float>(c.adam().m().begin(), c.adam().m().end()),
+                       std::vector<float>(c.adam().v().begin(), c.adam().v().end()), c.adam().step());
+  s.counters = c.counters();
+  s.learner_rng.LoadState(c.rng().learner());
+  for (const std::string& state : c.rng().action_noise()) {
+    s.noise_rngs.emplace_back();
+    s.noise_rngs.back().LoadState(state);
+  }
+  return s;
+}
+
+absl::StatusOr<proto::Checkpoint> ReadCheckpoint(const std::string& path) {
+  proto::Checkpoint c;
+  if (absl::Status s = ReadBinaryProtoFile(path, &c); !s.ok()) return s;
+  if (absl::Status s = ValidateCheckpoint(c); !s.ok()) {
+    return absl::Status(s.code(), absl::StrCat(path, ": ", s.message()));
+  }
+  return c;
+}
+
+absl::StatusOr<proto::ModelWeights> ReadExpertModel(const std::string& path) {
+  absl::StatusOr<proto::Checkpoint> c = ReadCheckpoint(path);
+  if (!c.ok()) return c.status();
+  proto::ModelWeights w;
+  *w.mutable_spec() = c->spec();
+  *w.mutable_parameters() = c->parameters();
+  return w;
+}
+
+CheckpointStore::CheckpointStore(std::string dir, int keep) : dir_(std::move(dir)), keep_(keep) {}
+
+std::string CheckpointStore::LatestPath() const { return absl::StrCat(dir_, "/", kLatestName); }
+
+std::string CheckpointStore::NumberedPath(int64_t number) const {
+  return absl::StrFormat("%s/%s%010d%s", dir_, kPrefix, number, kSuffix);
+}
+
+std::vector<int64_t> CheckpointStore::List() const {
+  std::vector<int64_t> numbers;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(dir_, ec)) {
+    int64_t number;
+    if (entry.is_regular_file() && ParseNumber(entry.path().filename().string(), &number)) {
+      numbers.push_back(number);
+    }
+  }
+  std::sort(numbers.begin(), numbers.end());
+  return numbers;
+}
+
+absl::Status CheckpointStore::Save(const proto::Checkpoint& checkpoint, int64_t number) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir_, ec);
+  if (ec) {
+    return absl::InternalError(absl::StrCat("cannot create '", dir_, "': ", ec.message()));
+  }
+  if (absl::Status s = WriteBinaryProtoFile(NumberedPath(number), checkpoint); !s.ok()) return s;
+  if (absl::Status s = WriteBinaryProtoFile(LatestPath(), checkpoint); !s.ok()) return s;
+  std::vector<int64_t> numbers = List();
+  for (size_t k = 0; k + keep_ < numbers.size(); ++k) {
+    std::filesystem::remove(NumberedPath(numbers[k]), ec);
+    if (ec) {
+      return absl::InternalError(
+          absl::StrCat("cannot delete '", NumberedPath(numbers[k]), "': ", ec.message()));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace avdrl::rl

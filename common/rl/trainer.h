@@ -1,0 +1,69 @@
+// The one-process trainer behind avdrl-train: a thin loop over the reusable pieces (SimVectorEnv,
+// RolloutCollector, ImitationUpdater, PpoUpdater, CheckpointStore), which the distributed learner
+// composes the same way.
+//
+//   [imitation stage, if configured]  collect T x E steps with the expert acting (the student
+//       under DAgger), labelled by the expert; ImitationUpdater; until imitation_env_steps.
+//   [PPO]  collect T x E steps with the student; PpoUpdater; until total_env_steps.
+// Every update logs its diagnostics and episode statistics (spdlog: console and
+// <run_dir>/train.log) and appends a row to <run_dir>/metrics.csv; every
+// checkpoint_every_updates updates, and at the end, a checkpoint goes to <run_dir>/checkpoints/.
+#ifndef AVDRL_COMMON_RL_TRAINER_H_
+#define AVDRL_COMMON_RL_TRAINER_H_
+
+#include <atomic>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "common/sim/vec_env.h"
+#include "proto/run.pb.h"
+#include "spdlog/logger.h"
+
+namespace avdrl::rl {
+
+// Summaries of the last `capacity` finished episodes (SB3's ep_info_buffer of 100).
+class EpisodeWindow {
+ public:
+  explicit EpisodeWindow(size_t capacity = 100) : capacity_(capacity) {}
+  void Add(const sim::EpisodeStats& stats);
+  size_t size() const { return episodes_.size(); }
+  double MeanReturn() const;      // NaN when empty
+  double MeanLength() const;
+  double CrashRate() const;
+  double OffroadRate() const;
+  double MeanSpeedMps() const;
+  double MeanDistanceM() const;
+
+ private:
+  size_t capacity_;
+  std::deque<sim::EpisodeStats> episodes_;
+};
+
+struct TrainerOptions {
+  std::string run_dir;
+  // Continue the run in run_dir from checkpoints/latest.pb. The config must then equal the
+  // checkpoint's except for train.total_env_steps, train.checkpoint_every_updates and
+  // train.keep_checkpoints (so a run can be extended).
+  bool resume = false;
+  const std::atomic<bool>* stop = nullptr;  // when set, finish the update, checkpoint, return
+  // When > 0, stop (with a checkpoint) once this many PPO env steps are done, without changing the
+  // run's config: with a constant learning rate the result is the first part of the full run.
+  int64_t stop_at_env_steps = 0;
+};
+
+// Runs training to the end (or until *stop). REQUIRES: ValidateRunConfig(config) is OK.
+// Errors: InvalidArgument for a config that does not match the resumed run or an unusable expert,
+// FailedPrecondition when run_dir already holds a run and resume is off, file errors as returned.
+absl::Status RunTraining(const proto::RunConfig& config, const TrainerOptions& options,
+                         const std::shared_ptr<spdlog::logger>& log);
+
+// The metrics.csv header (one row per update; values of the other phase are NaN).
+const std::vector<std::string>& MetricsColumns();
+
+}  // namespace avdrl::rl
+
+#endif  // AVDRL_COMMON_RL_TRAINER_H_
