@@ -11,3 +11,4 @@ avdrl_add_test(causal_orientation_test SOURCES orientation_test.cc DEPS avdrl_ca
 avdrl_add_test(causal_icd_test SOURCES icd_test.cc DEPS avdrl_causal avdrl_causal_test_util)
 avdrl_add_test(causal_ci_test_test SOURCES ci_test_test.cc DEPS avdrl_causal)
 avdrl_add_test(causal_correlation_test SOURCES correlation_test.cc DEPS avdrl_causal)
+avdrl_add_test(causal_ts_icd_test SOURCES ts_icd_test.cc DEPS avdrl_causal)
