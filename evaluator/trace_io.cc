@@ -104,6 +104,7 @@ absl::StatusOr<std::unique_ptr<TraceReader>> TraceReader::Open(const std::string
 }
 
 absl::StatusOr<bool> TraceReader::Next(proto::EpisodeTrace* episode) {
+  episode->Clear();  // ParseDelimited merges into the message
   bool clean_eof = false;
   if (!ParseDelimitedFromZeroCopyStream(episode, &impl_->stream, &clean_eof)) {
     if (clean_eof) return false;

@@ -1,0 +1,240 @@
+#include "evaluator/commands.h"
+
+#include <filesystem>
+#include <sstream>
+
+#include "common/util/csv.h"
+#include "common/util/files.h"
+#include "common/util/proto_io.h"
+#include "evaluator/trace_io.h"
+#include "gtest/gtest.h"
+#include "tests/evaluator/test_util.h"
+
+namespace avdrl::evaluator {
+namespace {
+
+namespace fs = std::filesystem;
+using std::chrono::milliseconds;
+
+EvaluationOptions FastEval(int episodes) {
+  EvaluationOptions e;
+  e.episodes = episodes;
+  e.seed = 11;
+  e.threads = 2;
+  e.progress = false;
+  e.gnuplot = "avdrl-no-such-gnuplot";  // figures stay scripts; tests do not depend on gnuplot
+  return e;
+}
+
+std::string WriteCheckpoint(const std::string& dir, int heads, uint64_t seed) {
+  const std::string path = dir + "/checkpoint.pb";
+  EXPECT_TRUE(WriteBinaryProtoFile(path, test::MakeCheckpoint(heads, seed)).ok());
+  return path;
+}
+
+TEST(Commands, RunWritesEveryOutput) {
+  const std::string dir = test::TempDir("run");
+  RunCommandOptions o;
+  o.checkpoint = WriteCheckpoint(dir, 2, 1);
+  o.out_dir = dir + "/eval";
+  o.eval = FastEval(3);
+  o.eval.trace_csv = true;
+  o.eval.label = "two-head";
+  std::ostringstream out;
+  ASSERT_TRUE(RunCommand(o, &out).ok());
+  for (const char* f : {"episodes.csv", "summary.json", "run_info.pbtxt", "trace.pb", "trace.csv",
+                        "index.html", "metrics.gp", "fig6_metrics.csv", "explain/lane_changes.csv",
+                        "explain/head_summary.csv", "explain/spatial_h2.gp"}) {
+    EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / f)) << f;
+  }
+  EXPECT_NE(out.str().find("two-head: 3 episodes"), std::string::npos) << out.str();
+  absl::StatusOr<Trace> trace = ReadTrace(o.out_dir + "/trace.pb");
+  ASSERT_TRUE(trace.ok()) << trace.status();
+  EXPECT_EQ(trace->episodes.size(), 3u);
+  EXPECT_EQ(trace->header.attention_heads(), 2);
+  EXPECT_EQ(trace->header.seed(), 11u);
+  proto::RunInfo info;
+  ASSERT_TRUE(ReadTextProtoFile(o.out_dir + "/run_info.pbtxt", &info).ok());
+  EXPECT_EQ(info.label(), "two-head");
+  EXPECT_EQ(info.checkpoint().policy_version(), 7);
+  // explain on the recorded trace reproduces the run's metrics.
+  ExplainCommandOptions e;
+  e.trace = o.out_dir;
+  e.out_dir = dir + "/explained";
+  e.gnuplot = "avdrl-no-such-gnuplot";
+  ASSERT_TRUE(ExplainCommand(e, nullptr).ok());
+  absl::StatusOr<std::string> a = ReadFile(o.out_dir + "/episodes.csv");
+  absl::StatusOr<std::string> b = ReadFile(e.out_dir + "/episodes.csv");
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(*a, *b);
+}
+
+TEST(Commands, RunErrorsAreClear) {
+  const std::string dir = test::TempDir("err");
+  RunCommandOptions o;
+  o.out_dir = dir + "/eval";
+  o.eval = FastEval(1);
+  o.checkpoint = dir + "/missing.pb";
+  absl::Status st = RunCommand(o, nullptr);
+  EXPECT_EQ(st.code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(st.message().find("missing.pb' does not exist"), std::string::npos) << st;
+
+  o.checkpoint = absl::StrCat("tcp://127.0.0.1:", test::FreePort(), "@latest");
+  o.timeout = milliseconds(200);
+  st = RunCommand(o, nullptr);
+  EXPECT_EQ(st.code(), absl::StatusCode::kDeadlineExceeded) << st;
+
+  proto::Checkpoint bad = test::MakeCheckpoint(1);
+  bad.mutable_spec()->mutable_tensors(1)->set_offset(3);
+  ASSERT_TRUE(WriteBinaryProtoFile(dir + "/bad.pb", bad).ok());
+  o.checkpoint = dir + "/bad.pb";
+  st = RunCommand(o, nullptr);
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(st.message().find("model spec does not validate"), std::string::npos) << st;
+  EXPECT_FALSE(fs::exists(o.out_dir + "/episodes.csv"));
+}
+
+TEST(Commands, CompareTwoModelsOnTheSameSeeds) {
+  const std::string dir = test::TempDir("cmp");
+  std::vector<std::string> runs;
+  for (int heads : {0, 2}) {
+    RunCommandOptions o;
+    o.checkpoint = WriteCheckpoint(dir, heads, 3 + heads);
+    o.out_dir = absl::StrCat(dir, "/m", heads);
+    o.eval = FastEval(4);
+    o.eval.write_trace = false;
+    o.eval.explain = false;
+    ASSERT_TRUE(RunCommand(o, nullptr).ok());
+    runs.push_back(o.out_dir);
+  }
+  CompareCommandOptions c;
+  c.run_dirs = runs;
+  c.out_dir = dir + "/compare";
+  c.gnuplot = "avdrl-no-such-gnuplot";
+  std::ostringstream out;
+  ASSERT_TRUE(CompareCommand(c, &out).ok());
+  EXPECT_NE(out.str().find("paired differences against baseline@v7"), std::string::npos) << out.str();
+  for (const char* f : {"fig6.gp", "fig6_metrics.csv", "compare_summary.csv", "paired_differences.csv", "index.html"}) {
+    EXPECT_TRUE(fs::exists(fs::path(c.out_dir) / f)) << f;
+  }
+  // The paired distance difference is the mean of the per-seed differences.
+  absl::StatusOr<std::vector<RunResult>> loaded = [&]() -> absl::StatusOr<std::vector<RunResult>> {
+    std::vector<RunResult> v;
+    for (const std::string& r : runs) {
+      absl::StatusOr<RunResult> x = LoadRunResult(r);
+      if (!x.ok()) return x.status();
+      v.push_back(*x);
+    }
+    return v;
+  }();
+  ASSERT_TRUE(loaded.ok());
+  double naive = 0;
+  for (int k = 0; k < 4; ++k) naive += (*loaded)[1].episodes[k].distance_m - (*loaded)[0].episodes[k].distance_m;
+  naive /= 4;
+  absl::StatusOr<std::vector<PairedDifference>> d = PairedDifferences((*loaded)[0], (*loaded)[1], 30);
+  ASSERT_TRUE(d.ok());
+  EXPECT_NEAR((*d)[static_cast<int>(Metric::kDistance)].diff.mean, naive, 1e-9);
+  EXPECT_EQ((*d)[static_cast<int>(Metric::kDistance)].diff.n, 4);
+  absl::StatusOr<CsvTable> paired = ReadNumericCsv(c.out_dir + "/fig6_metrics.csv", true);
+  ASSERT_TRUE(paired.ok()) << paired.status();
+  EXPECT_EQ(paired->rows.size(), 8u);
+}
+
+TEST(Commands, CompareRefusesRunsWithoutCommonSeedsAndMissingFolders) {
+  const std::string dir = test::TempDir("cmp2");
+  std::vector<std::string> runs;
+  for (uint64_t seed : {0, 1000}) {
+    RunCommandOptions o;
+    o.checkpoint = WriteCheckpoint(dir, 0, 1);
+    o.out_dir = absl::StrCat(dir, "/s", seed);
+    o.eval = FastEval(2);
+    o.eval.seed = seed;
+    o.eval.write_trace = false;
+    o.eval.explain = false;
+    ASSERT_TRUE(RunCommand(o, nullptr).ok());
+    runs.push_back(o.out_dir);
+  }
+  CompareCommandOptions c;
+  c.run_dirs = runs;
+  c.out_dir = dir + "/compare";
+  c.gnuplot = "avdrl-no-such-gnuplot";
+  absl::Status st = CompareCommand(c, nullptr);
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(st.message().find("share no episode seed"), std::string::npos) << st;
+  c.run_dirs = {dir + "/nothing"};
+  EXPECT_EQ(CompareCommand(c, nullptr).code(), absl::StatusCode::kNotFound);
+}
+
+TEST(Commands, FollowEvaluatesEachNewCheckpointOnce) {
+  std::atomic<int> latest{3};
+  std::atomic<int> served{0};
+  test::FakeLearner learner([&](const proto::Envelope& req) -> std::optional<proto::Envelope> {
+    proto::Envelope reply;
+    if (req.has_get_status()) {
+      reply.mutable_status()->set_done(latest.load() >= 5);
+      reply.mutable_status()->set_last_checkpoint_version(latest.load());
+      return reply;
+    }
+    // Each poll after the first sees a newer checkpoint, up to version 5.
+    const int v = latest.load();
+    if (served++ > 0 && v < 5) latest = v + 1;
+    *reply.mutable_checkpoint()->mutable_checkpoint() = test::MakeCheckpoint(1, v, v);
+    reply.mutable_checkpoint()->set_path(absl::StrCat("ckpt-", v, ".pb"));
+    return reply;
+  });
+  const std::string dir = test::TempDir("follow");
+  FollowCommandOptions f;
+  f.learner = learner.endpoint();
+  f.out_dir = dir;
+  f.timeout = milliseconds(5000);
+  f.poll = milliseconds(10);
+  f.idle_timeout = milliseconds(20000);
+  f.eval = FastEval(2);
+  f.eval.write_trace = false;
+  f.eval.explain = false;
+  ASSERT_TRUE(FollowCommand(f, nullptr).ok());
+  absl::StatusOr<CsvTable> curve = ReadNumericCsv(dir + "/curve.csv", true);
+  ASSERT_TRUE(curve.ok()) << curve.status();
+  EXPECT_EQ(curve->header, CurveColumns());
+  std::vector<double> versions;
+  for (const auto& row : curve->rows) versions.push_back(row[0]);
+  // Every version once, in order, however often the same one was polled.
+  EXPECT_EQ(versions, (std::vector<double>{3, 4, 5}));
+  EXPECT_TRUE(fs::exists(dir + "/v4/episodes.csv"));
+  EXPECT_TRUE(fs::exists(dir + "/index.html"));
+  EXPECT_EQ(curve->rows[0][curve->Column("episodes")], 2);
+
+  // A restarted follower keeps the curve and does not evaluate version 5 again.
+  f.max_checkpoints = 1;
+  f.idle_timeout = milliseconds(300);
+  ASSERT_TRUE(FollowCommand(f, nullptr).ok());
+  curve = ReadNumericCsv(dir + "/curve.csv", true);
+  ASSERT_TRUE(curve.ok());
+  EXPECT_EQ(curve->rows.size(), 3u);
+}
+
+TEST(Commands, FollowGivesUpOnAnUnreachableLearnerAfterTheIdleTimeout) {
+  FollowCommandOptions f;
+  f.learner = absl::StrCat("tcp://127.0.0.1:", test::FreePort());
+  f.out_dir = test::TempDir("gone");
+  f.timeout = milliseconds(100);
+  f.poll = milliseconds(50);
+  f.idle_timeout = milliseconds(400);
+  f.eval = FastEval(1);
+  ASSERT_TRUE(FollowCommand(f, nullptr).ok());
+  EXPECT_FALSE(fs::exists(f.out_dir + "/curve.csv"));
+  f.learner = "checkpoint.pb";
+  EXPECT_EQ(FollowCommand(f, nullptr).code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(Commands, LaneChangeRefs) {
+  absl::StatusOr<std::pair<int, int>> r = ParseLaneChangeRef("3:41");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(*r, std::make_pair(3, 41));
+  for (const char* bad : {"3", "a:b", "3:0", "-1:4", "1:2:3"}) {
+    EXPECT_EQ(ParseLaneChangeRef(bad).status().code(), absl::StatusCode::kInvalidArgument) << bad;
+  }
+}
+
+}  // namespace
+}  // namespace avdrl::evaluator
