@@ -12,3 +12,5 @@ avdrl_add_test(causal_icd_test SOURCES icd_test.cc DEPS avdrl_causal avdrl_causa
 avdrl_add_test(causal_ci_test_test SOURCES ci_test_test.cc DEPS avdrl_causal)
 avdrl_add_test(causal_correlation_test SOURCES correlation_test.cc DEPS avdrl_causal)
 avdrl_add_test(causal_ts_icd_test SOURCES ts_icd_test.cc DEPS avdrl_causal)
+avdrl_add_test(causal_command_test SOURCES causal_command_test.cc
+               DEPS avdrl_causal avdrl_causal_test_util avdrl_util)
