@@ -127,6 +127,8 @@ absl::Status Actor::Configure(const proto::Welcome& welcome) {
     push_ = std::make_unique<zmq::socket_t>(*context_, zmq::socket_type::push);
     service::SetLinger(*push_, kLinger);
     push_->set(zmq::sockopt::sndhwm, config_.actor().send_hwm());
+    // A small kernel buffer too, so that back-pressure reaches the actor within a few chunks.
+    push_->set(zmq::sockopt::sndbuf, config_.actor().send_buffer_kb() * 1024);
     push_->set(zmq::sockopt::immediate, 1);
     if (options_.socket_setup) options_.socket_setup(*push_);
     push_->connect(service::Endpoint{learner_host_, trajectory_port_}.ToString());
@@ -241,7 +243,7 @@ void Actor::DrainBroadcasts() {
   if (!sub_) return;
   while (true) {
     zmq::message_t msg;
-    if (!sub_->recv(msg, zmq::recv_flags::dontwait)) return;
+    if (!service::TryRecv(*sub_, &msg)) return;
     proto::PolicyWeights w;
     if (!w.ParseFromArray(msg.data(), static_cast<int>(msg.size()))) {
       spdlog::warn("actor {}: ignored a weights broadcast that does not parse", actor_id_);
@@ -402,8 +404,9 @@ bool Actor::Send(const proto::TrajectoryChunk& chunk) {
   zmq::message_t msg = service::ToMessage(chunk);
   while (true) {
     zmq::pollitem_t item{static_cast<void*>(*push_), 0, ZMQ_POLLOUT, 0};
-    zmq::poll(&item, 1, kSendPoll);
-    if ((item.revents & ZMQ_POLLOUT) && push_->send(msg, zmq::send_flags::dontwait)) return true;
+    service::Poll(&item, 1, kSendPoll);
+    if ((item.revents & ZMQ_POLLOUT) && service::TrySend(*push_, msg)) return true;
+    if (stop_ != nullptr && stop_->load()) return false;
     // Blocked: the learner is busy (back-pressure) or away. Stay alive in its eyes meanwhile.
     bool lost = false;
     MaybeHeartbeat(&lost);
@@ -412,6 +415,7 @@ bool Actor::Send(const proto::TrajectoryChunk& chunk) {
 }
 
 absl::Status Actor::Run(const std::atomic<bool>* stop) {
+  stop_ = stop;
   bool registered = false;
   rate_start_ = Clock::now();
   proto::TrajectoryChunk chunk;
@@ -435,7 +439,7 @@ absl::Status Actor::Run(const std::atomic<bool>* stop) {
     }
     if (!ShouldProduce()) {
       zmq::pollitem_t item{static_cast<void*>(*sub_), 0, ZMQ_POLLIN, 0};
-      zmq::poll(&item, 1, kIdlePoll);
+      service::Poll(&item, 1, kIdlePoll);
       continue;
     }
     Produce(&chunk);

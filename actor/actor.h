@@ -97,6 +97,7 @@ class Actor {
   std::vector<float> params_;
   int64_t chunks_in_batch_ = 0;  // sent for weights_.batch_id()
 
+  const std::atomic<bool>* stop_ = nullptr;  // Run's stop flag
   uint64_t sequence_ = 0;
   int64_t env_steps_ = 0;
   int64_t chunks_sent_ = 0;

@@ -764,11 +764,13 @@ absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
   if (l.heartbeat_liveness() < 1) return bad("learner.heartbeat_liveness", "must be >= 1");
   if (l.max_message_mb() < 1) return bad("learner.max_message_mb", "must be >= 1");
   if (l.receive_hwm() < 1) return bad("learner.receive_hwm", "must be >= 1");
+  if (l.receive_buffer_kb() < 4) return bad("learner.receive_buffer_kb", "must be >= 4");
   if (l.chunk_queue() < 1) return bad("learner.chunk_queue", "must be >= 1");
   if (!(l.linger_s() >= 0)) return bad("learner.linger_s", "must be >= 0");
   if (!(l.progress_interval_s() > 0)) return bad("learner.progress_interval_s", "must be > 0");
   const proto::ActorConfig& a = config.actor();
   if (a.send_hwm() < 1) return bad("actor.send_hwm", "must be >= 1");
+  if (a.send_buffer_kb() < 4) return bad("actor.send_buffer_kb", "must be >= 4");
   if (!(a.request_timeout_s() > 0)) return bad("actor.request_timeout_s", "must be > 0");
   if (!(a.reconnect_max_s() > 0)) return bad("actor.reconnect_max_s", "must be > 0");
   // A chunk must fit the learner's message limit (about 170 bytes per env step, plus slack).

@@ -26,6 +26,7 @@ ServerOptions ServerOptions::FromConfig(const proto::LearnerConfig& c) {
   o.control_bind = c.control_bind();
   o.max_message_bytes = static_cast<int64_t>(c.max_message_mb()) << 20;
   o.receive_hwm = c.receive_hwm();
+  o.receive_buffer_bytes = c.receive_buffer_kb() * 1024;
   o.chunk_queue = c.chunk_queue();
   o.linger = std::chrono::milliseconds(static_cast<int64_t>(c.linger_s() * 1000));
   o.chunk_steps = c.chunk_steps();
@@ -43,6 +44,10 @@ absl::Status LearnerServer::Start() {
     auto s = std::make_unique<zmq::socket_t>(*context_, type);
     service::SetLinger(*s, options_.linger);
     s->set(zmq::sockopt::maxmsgsize, options_.max_message_bytes);
+    if (type == zmq::socket_type::pull) {  // options reach connections accepted after bind
+      s->set(zmq::sockopt::rcvhwm, options_.receive_hwm);
+      s->set(zmq::sockopt::rcvbuf, options_.receive_buffer_bytes);
+    }
     if (options_.socket_setup) options_.socket_setup(*s);
     try {
       s->bind(addr);
@@ -57,7 +62,6 @@ absl::Status LearnerServer::Start() {
       !st.ok()) {
     return st;
   }
-  pull_->set(zmq::sockopt::rcvhwm, options_.receive_hwm);
   if (absl::Status st = make(zmq::socket_type::pub, options_.weights_bind, &pub_, &weights_port_);
       !st.ok()) {
     return st;
@@ -83,8 +87,7 @@ void LearnerServer::Stop() {
 void LearnerServer::Reply(const zmq::message_t& routing_id, const proto::Envelope& reply) {
   zmq::message_t id(routing_id.data(), routing_id.size());
   zmq::message_t body = service::ToMessage(reply);
-  router_->send(id, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
-  router_->send(body, zmq::send_flags::dontwait);
+  if (service::TrySend(*router_, id, /*more=*/true)) service::TrySend(*router_, body);
 }
 
 void LearnerServer::PublishIfNew() {
@@ -96,7 +99,7 @@ void LearnerServer::PublishIfNew() {
     state_->weights.SerializeToString(&bytes);
   }
   zmq::message_t msg(bytes.data(), bytes.size());
-  pub_->send(msg, zmq::send_flags::dontwait);
+  service::TrySend(*pub_, msg);
 }
 
 void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& body) {
@@ -181,6 +184,7 @@ void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& bo
         as->set_last_heartbeat_age_s(std::chrono::duration<double>(now - a.last_seen).count());
         as->set_version(a.version);
         as->set_steps_per_s(a.steps_per_s);
+        as->set_env_steps(a.env_steps);
       }
       for (int r = 0; r < service::kNumRejects; ++r) {
         (*st->mutable_rejected())[service::RejectName(static_cast<Reject>(r))] = state_->rejected[r];
@@ -287,15 +291,15 @@ void LearnerServer::Run() {
     }
     zmq::pollitem_t items[2] = {{static_cast<void*>(*router_), 0, ZMQ_POLLIN, 0},
                                 {static_cast<void*>(*pull_), 0, ZMQ_POLLIN, 0}};
-    zmq::poll(items, room ? 2 : 1, kPollTimeout);
+    service::Poll(items, room ? 2 : 1, kPollTimeout);
     if (items[0].revents & ZMQ_POLLIN) {
       for (int k = 0; k < kBurst; ++k) {
         zmq::message_t id, body;
-        if (!router_->recv(id, zmq::recv_flags::dontwait)) break;
-        if (!id.more() || !router_->recv(body, zmq::recv_flags::dontwait)) continue;
+        if (!service::TryRecv(*router_, &id)) break;
+        if (!id.more() || !service::TryRecv(*router_, &body)) continue;
         while (body.more()) {  // a client sent more frames than one: drop the rest
           zmq::message_t extra;
-          if (!router_->recv(extra, zmq::recv_flags::dontwait)) break;
+          if (!service::TryRecv(*router_, &extra)) break;
         }
         HandleControl(id, body);
       }
@@ -303,7 +307,7 @@ void LearnerServer::Run() {
     if (room && (items[1].revents & ZMQ_POLLIN)) {
       for (int k = 0; k < kBurst; ++k) {
         zmq::message_t body;
-        if (!pull_->recv(body, zmq::recv_flags::dontwait)) break;
+        if (!service::TryRecv(*pull_, &body)) break;
         HandleChunk(body);
         std::lock_guard<std::mutex> lock(state_->mu);
         if (state_->QueuedChunks() >= options_.chunk_queue) break;

@@ -28,6 +28,7 @@ struct ServerOptions {
   std::string control_bind;
   int64_t max_message_bytes = 64 << 20;
   int receive_hwm = 4;
+  int receive_buffer_bytes = 256 << 10;
   int chunk_queue = 16;
   std::chrono::milliseconds linger{1000};
   std::chrono::milliseconds expiry_check{100};

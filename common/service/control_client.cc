@@ -45,10 +45,10 @@ absl::StatusOr<proto::Envelope> ControlClient::Request(proto::Envelope request,
           absl::StrCat("cannot reach the learner at ", endpoint_, " (no connection within ",
                        timeout.count(), " ms)"));
     }
-    zmq::poll(&item, 1, left);
+    Poll(&item, 1, left);
     if (item.revents & ZMQ_POLLOUT) break;
   }
-  if (!socket_->send(msg, zmq::send_flags::dontwait)) {
+  if (!TrySend(*socket_, msg)) {
     Reconnect();
     return absl::UnavailableError(absl::StrCat("cannot send to the learner at ", endpoint_));
   }
@@ -57,10 +57,10 @@ absl::StatusOr<proto::Envelope> ControlClient::Request(proto::Envelope request,
         std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
     if (left.count() <= 0) break;
     zmq::pollitem_t item{static_cast<void*>(*socket_), 0, ZMQ_POLLIN, 0};
-    zmq::poll(&item, 1, left);
+    Poll(&item, 1, left);
     if (!(item.revents & ZMQ_POLLIN)) continue;
     zmq::message_t reply;
-    if (!socket_->recv(reply, zmq::recv_flags::dontwait)) continue;
+    if (!TryRecv(*socket_, &reply)) continue;
     absl::StatusOr<proto::Envelope> env = ParseEnvelope(reply.data(), reply.size());
     if (!env.ok()) return env.status();
     if (env->request_id() != id) continue;  // a late reply to an earlier request

@@ -1,5 +1,7 @@
 #include "common/service/endpoint.h"
 
+#include <cerrno>
+
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -46,6 +48,36 @@ int BoundPort(const zmq::socket_t& socket) {
   int port = 0;
   if (colon != std::string::npos) (void)absl::SimpleAtoi(last.substr(colon + 1), &port);
   return port;
+}
+
+int Poll(zmq::pollitem_t* items, size_t count, std::chrono::milliseconds timeout) {
+  try {
+    return zmq::poll(items, count, timeout);
+  } catch (const zmq::error_t& e) {
+    if (e.num() != EINTR) throw;
+    for (size_t i = 0; i < count; ++i) items[i].revents = 0;
+    return 0;
+  }
+}
+
+bool TryRecv(zmq::socket_t& socket, zmq::message_t* msg) {
+  try {
+    return socket.recv(*msg, zmq::recv_flags::dontwait).has_value();
+  } catch (const zmq::error_t& e) {
+    if (e.num() != EINTR) throw;
+    return false;
+  }
+}
+
+bool TrySend(zmq::socket_t& socket, zmq::message_t& msg, bool more) {
+  try {
+    const zmq::send_flags flags =
+        more ? zmq::send_flags::dontwait | zmq::send_flags::sndmore : zmq::send_flags::dontwait;
+    return socket.send(msg, flags).has_value();
+  } catch (const zmq::error_t& e) {
+    if (e.num() != EINTR) throw;
+    return false;
+  }
 }
 
 void SetLinger(zmq::socket_t& socket, std::chrono::milliseconds linger) {

@@ -29,6 +29,15 @@ inline Endpoint WithPort(const Endpoint& e, int port) { return Endpoint{e.host, 
 // The port a socket actually bound (after binding "tcp://host:*"), from ZMQ_LAST_ENDPOINT.
 int BoundPort(const zmq::socket_t& socket);
 
+// zmq::poll that treats an interrupted call (EINTR: a signal such as Ctrl-C arrived) as a timeout
+// with no events, instead of throwing. Returns the number of ready items.
+int Poll(zmq::pollitem_t* items, size_t count, std::chrono::milliseconds timeout);
+
+// Non-blocking receive / send; false when nothing could be moved now (EAGAIN) or a signal
+// interrupted the call.
+bool TryRecv(zmq::socket_t& socket, zmq::message_t* msg);
+bool TrySend(zmq::socket_t& socket, zmq::message_t& msg, bool more = false);
+
 // Bounded linger so that closing a socket never hangs on an unreachable peer.
 void SetLinger(zmq::socket_t& socket, std::chrono::milliseconds linger);
 

@@ -1,0 +1,3 @@
+# End-to-end tests of the service with real avdrl-learner / avdrl-actor processes on 127.0.0.1.
+avdrl_add_test(service_test SOURCES service_test.cc DEPS avdrl_learner avdrl_rl LABELS service)
+add_dependencies(service_test avdrl-learner avdrl-actor)

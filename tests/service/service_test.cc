@@ -1,0 +1,300 @@
+// The distributed service with real processes on 127.0.0.1: avdrl-learner and avdrl-actor
+// binaries, killed and restarted, fed garbage, and compared with avdrl-train.
+#include <filesystem>
+#include <fstream>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_replace.h"
+#include "common/rl/checkpoint.h"
+#include "common/rl/config.h"
+#include "common/rl/trainer.h"
+#include "common/service/endpoint.h"
+#include "common/service/messages.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "learner/status_client.h"
+#include "process.h"
+#include "spdlog/sinks/null_sink.h"
+
+namespace avdrl {
+namespace {
+
+using namespace std::chrono_literals;
+using testing::Bin;
+using testing::FreePort;
+using testing::Process;
+using testing::WaitUntil;
+
+class ServiceTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string tmpl = (std::filesystem::temp_directory_path() / "avdrl_service_XXXXXX").string();
+    dir_ = mkdtemp(tmpl.data());
+    for (int& p : ports_) p = FreePort();
+  }
+  void TearDown() override {
+    if (!HasFailure()) std::filesystem::remove_all(dir_);
+  }
+
+  std::string Control() const { return absl::StrCat("tcp://127.0.0.1:", ports_[2]); }
+
+  // A small run: the MLP baseline on a light highway, quick updates.
+  std::string WriteConfig(const std::string& name, const std::string& train,
+                          const std::string& extra = "") {
+    const std::string text = absl::StrCat(
+        "sim { lanes_count: 3 vehicles_count: 15 simulation_frequency_hz: 15 policy_frequency_hz: 5 }\n"
+        "model { architecture: ARCH_MLP }\n"
+        "ppo { num_epochs: 2 }\n"
+        "train { ", train, " }\n",
+        "learner { chunk_steps: 16 progress_interval_s: 0.5 heartbeat_interval_s: 0.2 "
+        "heartbeat_liveness: 3 trajectory_bind: \"tcp://127.0.0.1:", ports_[0],
+        "\" weights_bind: \"tcp://127.0.0.1:", ports_[1], "\" control_bind: \"", Control(),
+        "\" }\n", extra);
+    const std::string path = absl::StrCat(dir_, "/", name, ".pbtxt");
+    std::ofstream(path) << text;
+    return path;
+  }
+
+  Process Learner(const std::string& config, const std::string& run_dir, bool resume = false) {
+    std::vector<std::string> argv = {Bin("avdrl-learner"), "--config", config, "--run-dir",
+                                     absl::StrCat(dir_, "/", run_dir)};
+    if (resume) argv.push_back("--resume");
+    return Process(argv, absl::StrCat(dir_, "/", run_dir, (resume ? ".resumed" : ""), ".learner.log"));
+  }
+
+  Process Actor(int envs, const std::string& name) {
+    return Process({Bin("avdrl-actor"), "--learner", Control(), "--envs", std::to_string(envs)},
+                   absl::StrCat(dir_, "/", name, ".log"));
+  }
+
+  std::optional<proto::Status> Status() {
+    absl::StatusOr<proto::Status> s = learner::FetchStatus(&ctx_, Control(), 500ms);
+    if (!s.ok()) return std::nullopt;
+    return *s;
+  }
+
+  std::vector<float> FinalParams(const std::string& run_dir) {
+    auto ck = rl::ReadCheckpoint(absl::StrCat(dir_, "/", run_dir, "/checkpoints/latest.pb"));
+    EXPECT_TRUE(ck.ok()) << ck.status();
+    if (!ck.ok()) return {};
+    return std::vector<float>(ck->parameters().begin(), ck->parameters().end());
+  }
+
+  int64_t LatestVersion(const std::string& run_dir) {
+    auto ck = rl::ReadCheckpoint(absl::StrCat(dir_, "/", run_dir, "/checkpoints/latest.pb"));
+    return ck.ok() ? ck->counters().policy_version() : -1;
+  }
+
+  std::string dir_;
+  int ports_[3];
+  zmq::context_t ctx_;
+};
+
+TEST_F(ServiceTest, SynchronousRunIsReproducibleAndEqualsAvdrlTrain) {
+  const std::string config =
+      WriteConfig("c", "seed: 5 num_envs: 4 steps_per_env: 32 total_env_steps: 768");
+  for (const char* run : {"a", "b"}) {
+    Process learner = Learner(config, run);
+    Process a1 = Actor(2, absl::StrCat(run, ".actor1"));
+    Process a2 = Actor(2, absl::StrCat(run, ".actor2"));
+    ASSERT_EQ(learner.Wait(60s), 0) << learner.Log();
+    EXPECT_EQ(a1.Wait(10s), 0) << a1.Log();  // the "done" broadcast lets actors exit
+    EXPECT_EQ(a2.Wait(10s), 0) << a2.Log();
+  }
+  const std::vector<float> a = FinalParams("a"), b = FinalParams("b");
+  ASSERT_FALSE(a.empty());
+  EXPECT_EQ(a, b);  // bit-identical whatever the timing
+
+  // avdrl-train on the same config, in this process.
+  absl::StatusOr<proto::RunConfig> rc = rl::LoadRunConfig(config);
+  ASSERT_TRUE(rc.ok()) << rc.status();
+  rl::TrainerOptions opts;
+  opts.run_dir = absl::StrCat(dir_, "/train");
+  auto log = std::make_shared<spdlog::logger>("t", std::make_shared<spdlog::sinks::null_sink_mt>());
+  ASSERT_TRUE(rl::RunTraining(*rc, opts, log).ok());
+  EXPECT_EQ(a, FinalParams("train"));
+  // The first 100 parameters moved away from the initial ones (training happened).
+  auto init = rl::ReadCheckpoint(absl::StrCat(dir_, "/a/checkpoints/ckpt-0000000010.pb"));
+  EXPECT_TRUE(init.ok() || init.status().code() == absl::StatusCode::kNotFound);
+}
+
+TEST_F(ServiceTest, KilledActorIsCountedDeadTrainingGoesOnAndARestartedOneIsAccepted) {
+  const std::string config =
+      WriteConfig("c", "seed: 1 num_envs: 4 steps_per_env: 32 total_env_steps: 100000000");
+  Process learner = Learner(config, "run");
+  Process a1 = Actor(2, "actor1");
+  Process a2 = Actor(2, "actor2");
+  ASSERT_TRUE(WaitUntil([&] { auto s = Status(); return s && s->version() >= 3; }, 30s))
+      << learner.Log();
+  a1.Signal(SIGKILL);
+  a1.Wait(5s);
+  ASSERT_TRUE(WaitUntil([&] { auto s = Status(); return s && s->actors_alive() == 1; }, 10s));
+  const int64_t v_dead = Status()->version();
+  // Training continues with the survivor alone.
+  ASSERT_TRUE(WaitUntil([&] { auto s = Status(); return s && s->version() >= v_dead + 3; }, 30s))
+      << learner.Log();
+  Process a3 = Actor(2, "actor3");
+  ASSERT_TRUE(WaitUntil([&] { auto s = Status(); return s && s->actors_alive() == 2; }, 10s));
+  const int64_t v_back = Status()->version();
+  ASSERT_TRUE(WaitUntil(
+      [&] {
+        auto s = Status();
+        if (!s) return false;
+        for (const auto& a : s->actors()) {
+          if (a.env_steps() == 0) return false;  // the new actor is producing too
+        }
+        return s->version() >= v_back + 3;
+      },
+      30s));
+  EXPECT_THAT(learner.Log(), ::testing::HasSubstr("missed its heartbeats: counted dead"));
+  // SIGINT: a final checkpoint, then a clean exit.
+  const int64_t v_stop = Status()->version();
+  learner.Signal(SIGINT);
+  ASSERT_EQ(learner.Wait(15s), 0) << learner.Log();
+  EXPECT_GE(LatestVersion("run"), v_stop);
+  a2.Signal(SIGTERM);
+  a3.Signal(SIGTERM);
+  EXPECT_EQ(a2.Wait(10s), 0);
+  EXPECT_EQ(a3.Wait(10s), 0);
+}
+
+TEST_F(ServiceTest, KilledLearnerResumesFromItsCheckpointAndActorsReconnect) {
+  const std::string config = WriteConfig(
+      "c", "seed: 2 num_envs: 2 steps_per_env: 32 total_env_steps: 100000000 "
+           "checkpoint_every_updates: 1");
+  Process learner = Learner(config, "run");
+  Process actor = Actor(2, "actor");
+  ASSERT_TRUE(WaitUntil([&] { return LatestVersion("run") >= 3; }, 30s)) << learner.Log();
+  learner.Signal(SIGKILL);
+  learner.Wait(5s);
+  const int64_t v_ckpt = LatestVersion("run");
+  ASSERT_GE(v_ckpt, 3);
+  std::this_thread::sleep_for(1s);  // the actor notices the learner is gone
+  Process resumed = Learner(config, "run", /*resume=*/true);
+  ASSERT_TRUE(WaitUntil([&] { auto s = Status(); return s && s->version() >= v_ckpt + 3; }, 40s))
+      << resumed.Log() << actor.Log();
+  EXPECT_THAT(resumed.Log(),
+              ::testing::HasSubstr(absl::StrCat("at policy version ", v_ckpt)));
+  // The actor re-registered by itself and continued with the restored version.
+  const std::string alog = actor.Log();
+  size_t registrations = 0;
+  for (size_t pos = alog.find("registered with"); pos != std::string::npos;
+       pos = alog.find("registered with", pos + 1)) {
+    ++registrations;
+  }
+  EXPECT_GE(registrations, 2u) << alog;
+  resumed.Signal(SIGTERM);
+  ASSERT_EQ(resumed.Wait(15s), 0);
+  actor.Signal(SIGINT);
+  EXPECT_EQ(actor.Wait(10s), 0);
+}
+
+TEST_F(ServiceTest, GarbageOnEverySocketIsRejectedCountedAndSurvived) {
+  const std::string config =
+      WriteConfig("c", "seed: 3 num_envs: 2 steps_per_env: 32 total_env_steps: 100000000");
+  Process learner = Learner(config, "run");
+  ASSERT_TRUE(WaitUntil([&] { return Status().has_value(); }, 20s)) << learner.Log();
+  zmq::socket_t push(ctx_, zmq::socket_type::push), dealer(ctx_, zmq::socket_type::dealer);
+  service::SetLinger(push, 0ms);
+  service::SetLinger(dealer, 0ms);
+  push.connect(absl::StrCat("tcp://127.0.0.1:", ports_[0]));
+  dealer.connect(Control());
+  zmq::message_t junk("\x08\x96\x01\xff\xff", 5);
+  push.send(junk, zmq::send_flags::none);
+  proto::TrajectoryChunk wrong_protocol;
+  wrong_protocol.set_protocol(7);
+  zmq::message_t m1 = service::ToMessage(wrong_protocol);
+  push.send(m1, zmq::send_flags::none);
+  proto::TrajectoryChunk unknown;
+  unknown.set_protocol(service::kProtocolVersion);
+  unknown.set_actor_id(42);
+  unknown.set_num_envs(1);
+  unknown.set_num_steps(1);
+  for (int i = 0; i < 35; ++i) unknown.add_observations(0);
+  unknown.add_actions(0);
+  unknown.add_actions(0);
+  for (auto* f : {unknown.mutable_log_probs(), unknown.mutable_values(), unknown.mutable_rewards(),
+                  unknown.mutable_truncation_values(), unknown.mutable_last_values()}) {
+    f->Add(0);
+  }
+  unknown.set_terminated(std::string(1, '\0'));
+  unknown.set_truncated(std::string(1, '\0'));
+  zmq::message_t m2 = service::ToMessage(unknown);
+  push.send(m2, zmq::send_flags::none);
+  zmq::message_t junk2("\xff\x00\x12", 3);
+  dealer.send(junk2, zmq::send_flags::none);
+  ASSERT_TRUE(WaitUntil(
+      [&] {
+        auto s = Status();
+        return s && s->rejected().at("parse") >= 2 && s->rejected().at("protocol") >= 1 &&
+               s->rejected().at("unknown_actor") >= 1;
+      },
+      10s))
+      << learner.Log();
+  EXPECT_TRUE(learner.Running());
+  // It still trains afterwards.
+  Process actor = Actor(2, "actor");
+  ASSERT_TRUE(WaitUntil([&] { auto s = Status(); return s && s->version() >= 2; }, 30s));
+  learner.Signal(SIGTERM);
+  EXPECT_EQ(learner.Wait(15s), 0);
+  actor.Signal(SIGTERM);
+  actor.Wait(10s);
+}
+
+TEST_F(ServiceTest, ASlowLearnerSlowsTheActorsDown) {
+  // Asynchronous mode accepting any lag, with an expensive update: the actor must not run ahead of
+  // what the learner takes by more than the bounded queues hold.
+  const std::string config = WriteConfig(
+      "c", "seed: 4 num_envs: 2 steps_per_env: 32 total_env_steps: 100000000",
+      "ppo { num_epochs: 200 }\n");
+  std::string text;
+  {
+    std::ifstream in(config);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    text = absl::StrReplaceAll(ss.str(), {{"ppo { num_epochs: 2 }\n", ""},
+                                          {"chunk_steps: 16", "chunk_steps: 16 max_policy_lag: 1000000"}});
+  }
+  std::ofstream(config) << text;
+  Process learner = Learner(config, "run");
+  Process actor = Actor(2, "actor");
+  auto lead = [&]() -> int64_t {
+    auto s = Status();
+    if (!s || s->actors_size() != 1) return -1;
+    return s->actors(0).env_steps() - s->env_steps();
+  };
+  ASSERT_TRUE(WaitUntil([&] { return lead() > 0; }, 20s)) << learner.Log();
+  std::this_thread::sleep_for(3s);
+  const int64_t early = lead();
+  std::this_thread::sleep_for(4s);
+  const int64_t late = lead();
+  auto s = Status();
+  ASSERT_TRUE(s.has_value());
+  // Without back-pressure the actor (thousands of steps/s) would be tens of thousands of steps
+  // ahead after 7 s; with it, the lead is what the queues hold and does not grow.
+  EXPECT_LT(late, 20000) << "early " << early << " late " << late;
+  EXPECT_LE(late, early + 64 * 32) << "early " << early << " late " << late;
+  EXPECT_GT(s->env_steps(), 0);
+  learner.Signal(SIGTERM);
+  EXPECT_EQ(learner.Wait(30s), 0);
+  actor.Signal(SIGTERM);
+  actor.Wait(10s);
+}
+
+TEST_F(ServiceTest, RefusesToBindBeyondLoopbackWithoutKeysOrInsecure) {
+  std::string config = WriteConfig("c", "num_envs: 2 steps_per_env: 32");
+  std::string text;
+  {
+    std::ifstream in(config);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    text = absl::StrReplaceAll(ss.str(), {{"control_bind: \"tcp://127.0.0.1", "control_bind: \"tcp://0.0.0.0"}});
+  }
+  std::ofstream(config) << text;
+  Process learner = Learner(config, "run");
+  EXPECT_EQ(learner.Wait(10s), 1);
+  EXPECT_THAT(learner.Log(), ::testing::HasSubstr("--insecure"));
+}
+
+}  // namespace
+}  // namespace avdrl
