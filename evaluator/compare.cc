@@ -13,6 +13,8 @@
 namespace avdrl::evaluator {
 namespace {
 
+namespace fs = std::filesystem;
+
 std::string Num(double v) { return absl::StrFormat("%.10g", v); }
 std::string Cell(double v) { return std::isfinite(v) ? absl::StrFormat("%.4g", v) : std::string("n/a"); }
 std::string Interval(const MeanCi& c) {
@@ -97,7 +99,7 @@ std::string Figure6Script(const std::vector<RunResult>& runs, double cap,
   std::string gp = absl::StrCat(
       "reset\nset datafile separator ','\nset datafile columnheaders\n",
       "set style fill solid 0.4 border -1\nset style data boxplot\n",
-      "set style boxplot outliers pointtype 7 pointsize 0.5\nset boxwidth 0.5\n",
+      "set style boxplot outliers pointtype 7\nset pointsize 0.5\nset boxwidth 0.5\n",
       "set grid ytics lc rgb '#dddddd'\nunset key\n", xtics,
       absl::StrFormat("set xrange [-0.6:%f]\n", M - 0.4), "set multiplot layout 2,2 title ",
       GnuplotQuote(absl::StrCat("Driving metrics per episode, same seeds (",
@@ -191,7 +193,7 @@ absl::Status WriteComparison(std::vector<RunResult> runs, const std::string& out
   }
   HtmlTable runs_table;
   runs_table.caption = "Models";
-  runs_table.header = {"model", "architecture", "policy version", "env steps", "episodes", "seed", "report"};
+  runs_table.header = {"model", "architecture", "policy version", "env steps", "episodes", "seed", "folder"};
   for (const RunResult& r : runs) {
     runs_table.rows.push_back({r.label, r.info.checkpoint().architecture(),
                                absl::StrCat(r.info.checkpoint().policy_version()),
@@ -200,6 +202,16 @@ absl::Status WriteComparison(std::vector<RunResult> runs, const std::string& out
   }
   report.Section("Models");
   report.Table(runs_table);
+  std::vector<std::pair<std::string, std::string>> run_links;
+  for (const RunResult& r : runs) {
+    std::error_code rel_ec;
+    const fs::path rel = fs::relative(fs::absolute(fs::path(r.dir) / "index.html", rel_ec),
+                                      fs::absolute(out_dir, rel_ec), rel_ec);
+    if (!rel_ec && fs::exists(fs::path(r.dir) / "index.html", rel_ec)) {
+      run_links.push_back({absl::StrCat(r.label, ": its own report"), rel.string()});
+    }
+  }
+  if (!run_links.empty()) report.Links(run_links);
   report.Section("Driving metrics (Fig. 6)");
   report.AddFigure(fig);
   HtmlTable means;

@@ -20,8 +20,8 @@ tr:nth-child(even) td { background: #f8fafc; }
 figure { margin: 14px 0 26px; }
 figure img { max-width: 100%; border: 1px solid #d5dde5; }
 figcaption { font-size: 0.9em; color: #444; margin-top: 4px; }
-.files { font-size: 0.85em; color: #555; }
-.files a { margin-right: 10px; }
+.files { font-size: 0.85em; color: #555; overflow-wrap: anywhere; }
+.files a { margin-right: 10px; display: inline-block; }
 .missing { background: #fff4e5; border: 1px solid #f0c36d; padding: 8px 12px; }
 code { background: #f1f3f5; padding: 1px 4px; }
 )css";

@@ -6,3 +6,13 @@ foreach(t stats lane_change metrics trace_io checkpoint_source episode_runner ex
     avdrl_add_test(evaluator_${t}_test SOURCES ${t}_test.cc DEPS avdrl_evaluator LABELS evaluator)
   endif()
 endforeach()
+
+# The command-line test: a fixture writes checkpoints, then the real binary runs every subcommand.
+add_executable(evaluator_fixture fixture_main.cc)
+target_link_libraries(evaluator_fixture PRIVATE avdrl_evaluator CLI11::CLI11 GTest::gtest)
+avdrl_target_defaults(evaluator_fixture)
+set_target_properties(evaluator_fixture PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+add_test(NAME evaluator_cli_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:avdrl-evaluator>
+                 $<TARGET_FILE:evaluator_fixture>)
+set_tests_properties(evaluator_cli_test PROPERTIES LABELS evaluator TIMEOUT 300)

@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# The avdrl-evaluator binary end to end: every subcommand on checkpoints from evaluator_fixture, and
+# the exit status and message of each expected failure.
+#   cli_test.sh AVDRL_EVALUATOR EVALUATOR_FIXTURE
+set -euo pipefail
+EVAL=$1
+FIX=$2
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+export AVDRL_GNUPLOT=avdrl-no-such-gnuplot  # figures as scripts; gnuplot_test covers rendering
+
+"$FIX" --out "$T/att.pb" --heads 2 --duration-s 3
+"$FIX" --out "$T/mlp.pb" --heads 0 --duration-s 3 --seed 2 --version 3
+"$FIX" --out "$T/bad.pb" --heads 1 --corrupt-spec
+
+"$EVAL" --help > /dev/null
+for cmd in run explain compare trace-csv; do
+  "$EVAL" "$cmd" --help | grep -q -- "--out" || fail "$cmd --help"
+done
+
+"$EVAL" run --checkpoint "$T/att.pb" --episodes 4 --seed 5 --threads 2 --quiet --trace-csv \
+  --label two-head --out "$T/att" > "$T/att.txt" 2> "$T/att.log"
+grep -q "two-head: 4 episodes" "$T/att.txt" || fail "summary table: $(cat "$T/att.txt")"
+grep -q "TTC < 1 s ratio" "$T/att.txt" || fail "summary table metric"
+for f in episodes.csv summary.json run_info.pbtxt trace.pb trace.csv index.html explain/lane_changes.csv \
+         explain/head_summary.csv; do
+  [ -s "$T/att/$f" ] || fail "run did not write $f"
+done
+[ "$(wc -l < "$T/att/episodes.csv")" -eq 5 ] || fail "episodes.csv rows"
+grep -q '"episodes": 4' "$T/att/summary.json" || fail "summary.json"
+
+"$EVAL" run --checkpoint "$T/mlp.pb" --episodes 4 --seed 5 --quiet --no-trace --out "$T/mlp" \
+  > /dev/null 2>&1
+[ ! -e "$T/mlp/trace.pb" ] || fail "--no-trace wrote a trace"
+
+"$EVAL" compare "$T/mlp" "$T/att" --out "$T/cmp" > "$T/cmp.txt" 2> /dev/null
+grep -q "paired differences against baseline@v3" "$T/cmp.txt" || fail "compare: $(cat "$T/cmp.txt")"
+for f in fig6.gp fig6_metrics.csv paired_differences.csv compare_summary.csv index.html; do
+  [ -s "$T/cmp/$f" ] || fail "compare did not write $f"
+done
+
+"$EVAL" explain --trace "$T/att" --out "$T/explain" > /dev/null 2>&1
+cmp -s "$T/att/episodes.csv" "$T/explain/episodes.csv" || fail "explain's metrics differ from run's"
+"$EVAL" trace-csv --trace "$T/att/trace.pb" --out "$T/t.csv"
+cmp -s "$T/att/trace.csv" "$T/t.csv" || fail "trace-csv differs from run --trace-csv"
+
+# Expected failures: exit status 1 and a message naming the problem.
+expect_error() {  # expect_error PATTERN COMMAND...
+  local pattern=$1
+  shift
+  set +e
+  "$@" > /dev/null 2> "$T/err.txt"
+  local rc=$?
+  set -e
+  [ "$rc" -eq 1 ] || fail "exit status $rc (want 1) for: $* ($(cat "$T/err.txt"))"
+  grep -q -- "$pattern" "$T/err.txt" || fail "no '$pattern' in: $(cat "$T/err.txt")"
+}
+expect_error "missing.pb' does not exist" "$EVAL" run --checkpoint "$T/missing.pb" --out "$T/x" --quiet
+# Port 1 on loopback: nothing listens there.
+expect_error "DEADLINE_EXCEEDED" "$EVAL" run --checkpoint tcp://127.0.0.1:1@latest --timeout-s 0.3 \
+  --out "$T/x" --quiet
+expect_error "model spec does not validate" "$EVAL" run --checkpoint "$T/bad.pb" --out "$T/x" --quiet
+expect_error "not a lane change" "$EVAL" explain --trace "$T/att" --out "$T/x" --lane-change 3
+expect_error "share no episode seed" bash -c \
+  "'$EVAL' run --checkpoint '$T/mlp.pb' --episodes 2 --seed 900 --quiet --no-trace --out '$T/far' \
+     > /dev/null 2>&1 && '$EVAL' compare '$T/mlp' '$T/far' --out '$T/x'"
+set +e
+"$EVAL" run --checkpoint "$T/att.pb" > /dev/null 2>&1
+rc=$?
+set -e
+[ "$rc" -ne 0 ] || fail "run without --out succeeded"
+echo "evaluator_cli_test: all checks passed"
