@@ -44,104 +44,150 @@ inline float ActivateScalar(Activation act, float v) {
   return Eigen::internal::pfirst(ActivatePacket(act, Eigen::internal::pset1<Packet>(v)));
 }
 
-// kCols columns x kPackets packets of rows starting at row0.
+// The operands of one MatMul call.
+struct Operands {
+  const float* a;  // (rows x inner), column-major, leading dimension lda
+  int64_t lda;
+  int rows;
+  int inner;
+  const float* x;  // element (k, c) at x[c * x_col + k * x_inner]
+  int64_t x_col;
+  int64_t x_inner;
+  Init init;
+  const float* bias;
+  float* y;        // (rows x cols), column-major, leading dimension ldy
+  int64_t ldy;
+  Activation act;
+};
+
+// kCols columns starting at col0 x kPackets packets of rows starting at row0.
 template <int kCols, int kPackets>
-void Block(const float* w, const float* bias, int out, int in, const float* x, int64_t ldx,
-           float* y, int64_t ldy, int row0, Activation act) {
+void Block(const Operands& op, int col0, int row0) {
   using Eigen::internal::pmadd;
   using Eigen::internal::pset1;
   Packet acc[kCols][kPackets];
-  for (int p = 0; p < kPackets; ++p) {
-    const Packet init = bias != nullptr ? Eigen::internal::ploadu<Packet>(bias + row0 + p * kLanes)
-                                        : pset1<Packet>(0.0f);
-    for (int c = 0; c < kCols; ++c) acc[c][p] = init;
+  for (int c = 0; c < kCols; ++c) {
+    for (int p = 0; p < kPackets; ++p) {
+      const int64_t r = row0 + p * kLanes;
+      if (op.init == Init::kBias) {
+        acc[c][p] = Eigen::internal::ploadu<Packet>(op.bias + r);
+      } else if (op.init == Init::kAccumulate) {
+        acc[c][p] = Eigen::internal::ploadu<Packet>(op.y + (col0 + c) * op.ldy + r);
+      } else {
+        acc[c][p] = pset1<Packet>(0.0f);
+      }
+    }
   }
-  for (int i = 0; i < in; ++i) {
-    const float* wcol = w + static_cast<int64_t>(i) * out + row0;
-    Packet wp[kPackets];
-    for (int p = 0; p < kPackets; ++p) wp[p] = Eigen::internal::ploadu<Packet>(wcol + p * kLanes);
+  const float* x = op.x + col0 * op.x_col;
+  for (int k = 0; k < op.inner; ++k) {
+    const float* acol = op.a + k * op.lda + row0;
+    Packet ap[kPackets];
+    for (int p = 0; p < kPackets; ++p) ap[p] = Eigen::internal::ploadu<Packet>(acol + p * kLanes);
+    const float* xk = x + k * op.x_inner;
     for (int c = 0; c < kCols; ++c) {
-      const Packet xb = pset1<Packet>(x[c * ldx + i]);
-      for (int p = 0; p < kPackets; ++p) acc[c][p] = pmadd(wp[p], xb, acc[c][p]);
+      const Packet xb = pset1<Packet>(xk[c * op.x_col]);
+      for (int p = 0; p < kPackets; ++p) acc[c][p] = pmadd(ap[p], xb, acc[c][p]);
     }
   }
   for (int c = 0; c < kCols; ++c) {
     for (int p = 0; p < kPackets; ++p) {
-      Eigen::internal::pstoreu(y + c * ldy + row0 + p * kLanes, ActivatePacket(act, acc[c][p]));
+      Eigen::internal::pstoreu(op.y + (col0 + c) * op.ldy + row0 + p * kLanes,
+                               ActivatePacket(op.act, acc[c][p]));
     }
   }
 }
 
 template <int kCols>
-void Columns(const float* w, const float* bias, int out, int in, const float* x, int64_t ldx,
-             float* y, int64_t ldy, Activation act) {
-  const int full_packets = out / kLanes;
+void Columns(const Operands& op, int col0) {
+  const int full_packets = op.rows / kLanes;
   int row = 0;
   int packets_left = full_packets;
   while (packets_left >= kMaxPackets) {
-    Block<kCols, kMaxPackets>(w, bias, out, in, x, ldx, y, ldy, row, act);
+    Block<kCols, kMaxPackets>(op, col0, row);
     row += kMaxPackets * kLanes;
     packets_left -= kMaxPackets;
   }
   switch (packets_left) {
     case 3:
-      Block<kCols, 3>(w, bias, out, in, x, ldx, y, ldy, row, act);
+      Block<kCols, 3>(op, col0, row);
       break;
     case 2:
-      Block<kCols, 2>(w, bias, out, in, x, ldx, y, ldy, row, act);
+      Block<kCols, 2>(op, col0, row);
       break;
     case 1:
-      Block<kCols, 1>(w, bias, out, in, x, ldx, y, ldy, row, act);
+      Block<kCols, 1>(op, col0, row);
       break;
     default:
       break;
   }
-  row = full_packets * kLanes;
   // Rows left over: scalar chains with the SIMD lanes' rounding, kCols independent chains at once.
-  for (int o = row; o < out; ++o) {
+  for (int o = full_packets * kLanes; o < op.rows; ++o) {
     float acc[kCols];
-    for (int c = 0; c < kCols; ++c) acc[c] = bias != nullptr ? bias[o] : 0.0f;
-    for (int i = 0; i < in; ++i) {
-      const float wi = w[static_cast<int64_t>(i) * out + o];
-      for (int c = 0; c < kCols; ++c) acc[c] = ScalarMadd(wi, x[c * ldx + i], acc[c]);
+    for (int c = 0; c < kCols; ++c) {
+      if (op.init == Init::kBias) {
+        acc[c] = op.bias[o];
+      } else if (op.init == Init::kAccumulate) {
+        acc[c] = op.y[(col0 + c) * op.ldy + o];
+      } else {
+        acc[c] = 0.0f;
+      }
     }
-    for (int c = 0; c < kCols; ++c) y[c * ldy + o] = ActivateScalar(act, acc[c]);
+    const float* x = op.x + col0 * op.x_col;
+    for (int k = 0; k < op.inner; ++k) {
+      const float ak = op.a[k * op.lda + o];
+      const float* xk = x + k * op.x_inner;
+      for (int c = 0; c < kCols; ++c) acc[c] = ScalarMadd(ak, xk[c * op.x_col], acc[c]);
+    }
+    for (int c = 0; c < kCols; ++c) op.y[(col0 + c) * op.ldy + o] = ActivateScalar(op.act, acc[c]);
   }
 }
 
 }  // namespace
 
-void DenseForward(const float* w, const float* bias, int out, int in, const float* x, int64_t ldx,
-                  int batch, float* y, int64_t ldy, Activation act) {
+void MatMul(const float* a, int64_t lda, int rows, int inner, const float* x, int64_t x_col_stride,
+            int64_t x_inner_stride, int cols, Init init, const float* bias, float* y, int64_t ldy,
+            Activation act) {
+  const Operands op{a, lda, rows, inner, x, x_col_stride, x_inner_stride, init, bias, y, ldy, act};
   int col = 0;
-  for (; col + kBlockCols <= batch; col += kBlockCols) {
-    Columns<kBlockCols>(w, bias, out, in, x + col * ldx, ldx, y + col * ldy, ldy, act);
-  }
-  switch (batch - col) {
+  for (; col + kBlockCols <= cols; col += kBlockCols) Columns<kBlockCols>(op, col);
+  switch (cols - col) {
     case 3:
-      Columns<3>(w, bias, out, in, x + col * ldx, ldx, y + col * ldy, ldy, act);
+      Columns<3>(op, col);
       break;
     case 2:
-      Columns<2>(w, bias, out, in, x + col * ldx, ldx, y + col * ldy, ldy, act);
+      Columns<2>(op, col);
       break;
     case 1:
-      Columns<1>(w, bias, out, in, x + col * ldx, ldx, y + col * ldy, ldy, act);
+      Columns<1>(op, col);
       break;
     default:
       break;
   }
 }
 
-void DenseForward(const double* w, const double* bias, int out, int in, const double* x,
-                  int64_t ldx, int batch, double* y, int64_t ldy, Activation act) {
-  for (int c = 0; c < batch; ++c) {
-    for (int o = 0; o < out; ++o) {
-      double acc = bias != nullptr ? bias[o] : 0.0;
-      for (int i = 0; i < in; ++i) acc += w[static_cast<int64_t>(i) * out + o] * x[c * ldx + i];
+void MatMul(const double* a, int64_t lda, int rows, int inner, const double* x,
+            int64_t x_col_stride, int64_t x_inner_stride, int cols, Init init, const double* bias,
+            double* y, int64_t ldy, Activation act) {
+  for (int c = 0; c < cols; ++c) {
+    for (int o = 0; o < rows; ++o) {
+      double acc = init == Init::kBias ? bias[o] : init == Init::kAccumulate ? y[c * ldy + o] : 0.0;
+      for (int k = 0; k < inner; ++k) acc += a[k * lda + o] * x[c * x_col_stride + k * x_inner_stride];
       y[c * ldy + o] = acc;
     }
-    ApplyActivation(act, y + c * ldy, out);
+    ApplyActivation(act, y + c * ldy, rows);
   }
+}
+
+void DenseForward(const float* w, const float* bias, int out, int in, const float* x, int64_t ldx,
+                  int batch, float* y, int64_t ldy, Activation act) {
+  MatMul(w, out, out, in, x, ldx, 1, batch, bias != nullptr ? Init::kBias : Init::kZero, bias, y,
+         ldy, act);
+}
+
+void DenseForward(const double* w, const double* bias, int out, int in, const double* x,
+                  int64_t ldx, int batch, double* y, int64_t ldy, Activation act) {
+  MatMul(w, out, out, in, x, ldx, 1, batch, bias != nullptr ? Init::kBias : Init::kZero, bias, y,
+         ldy, act);
 }
 
 float DenseForwardElementReference(const float* w, const float* bias, int out, int in,

@@ -19,6 +19,28 @@ namespace avdrl::nn {
 
 enum class Activation { kNone, kRelu, kTanh };
 
+// What a MatMul output element starts its chain from.
+enum class Init {
+  kZero,        // 0
+  kBias,        // bias[row]
+  kAccumulate,  // the output's current value (Y += A X)
+};
+
+// The general kernel: Y = act(A X + Y0), every element the fixed chain
+//   y = act(fma(a(row, inner-1), x(inner-1, col), ... fma(a(row, 0), x(0, col), y0)))
+// A is (rows x inner) column-major with leading dimension lda (element (r, k) at a[r + k lda]);
+// X's element (k, c) is x[c * x_col_stride + k * x_inner_stride], so X can be read transposed;
+// Y is (rows x cols) column-major with leading dimension ldy. The backward passes use it for
+// dW += dZ X^T (X read transposed) and dX = W^T dZ (with W transposed first).
+// REQUIRES: Y does not overlap A or X.
+void MatMul(const float* a, int64_t lda, int rows, int inner, const float* x, int64_t x_col_stride,
+            int64_t x_inner_stride, int cols, Init init, const float* bias, float* y, int64_t ldy,
+            Activation act);
+void MatMul(const double* a, int64_t lda, int rows, int inner, const double* x,
+            int64_t x_col_stride, int64_t x_inner_stride, int cols, Init init, const double* bias,
+            double* y, int64_t ldy, Activation act);
+
+// MatMul with A = W, X read column by column, Y0 = the bias (or 0 when bias is null).
 // REQUIRES: w has out * in elements; bias is null or has out elements; x and y do not overlap;
 // ldx >= in, ldy >= out.
 //

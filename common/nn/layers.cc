@@ -42,8 +42,11 @@ template <typename T>
 void Dense<T>::AccumulateParamGrad(const Eigen::Ref<const Matrix<T>>& x,
                                    const Eigen::Ref<const Matrix<T>>& dz, T* grad) const {
   AVDRL_CHECK(x.rows() == in_ && dz.rows() == out_ && x.cols() == dz.cols());
-  Eigen::Map<Matrix<T>> gw(grad + weight_offset_, out_, in_);  // (out x in)
-  gw.noalias() += dz * x.transpose();
+  if (dz.cols() == 0) return;
+  // grad[W] (out x in) += dZ (out x B) X^T: X is read transposed, (b, i) at x[i + b * ldx].
+  MatMul(dz.data(), dz.outerStride(), out_, static_cast<int>(dz.cols()), x.data(), 1,
+         x.outerStride(), in_, Init::kAccumulate, nullptr, grad + weight_offset_, out_,
+         Activation::kNone);
   if (bias_offset_ >= 0) {
     // Column by column, not dz.rowwise().sum(): Eigen's partial reduction sums a row in a
     // different order on its SIMD and scalar paths, and which rows take which path depends on
@@ -57,12 +60,14 @@ template <typename T>
 void Dense<T>::InputGrad(const T* params, const Eigen::Ref<const Matrix<T>>& dz,
                          Eigen::Ref<Matrix<T>> dx, bool accumulate) const {
   AVDRL_CHECK(dz.rows() == out_ && dx.rows() == in_ && dx.cols() == dz.cols());
-  Eigen::Map<const Matrix<T>> w(params + weight_offset_, out_, in_);  // (out x in)
-  if (accumulate) {
-    dx.noalias() += w.transpose() * dz;
-  } else {
-    dx.noalias() = w.transpose() * dz;
-  }
+  if (dz.cols() == 0) return;
+  // dX (in x B) = W^T dZ with W^T (in x out) laid out column-major first, so that the kernel
+  // reads it as contiguous columns.
+  thread_local Matrix<T> wt;
+  wt = Eigen::Map<const Matrix<T>>(params + weight_offset_, out_, in_).transpose();
+  MatMul(wt.data(), in_, in_, out_, dz.data(), dz.outerStride(), 1, static_cast<int>(dz.cols()),
+         accumulate ? Init::kAccumulate : Init::kZero, nullptr, dx.data(), dx.outerStride(),
+         Activation::kNone);
 }
 
 template <typename T>

@@ -15,3 +15,14 @@ avdrl_add_benchmark(avdrl_nn_bench
   SOURCES nn_bench.cc
   DEPS avdrl_nn
 )
+
+# docs/model.md rebuilt independently in plain Python and compared with avdrl-model forward on
+# trained checkpoints of every model.
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND AND TARGET avdrl-model AND TARGET avdrl-train)
+  add_test(NAME nn_reference_model_from_docs
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/reference_model.py
+            --avdrl-train $<TARGET_FILE:avdrl-train> --avdrl-model $<TARGET_FILE:avdrl-model>
+            --source-dir ${PROJECT_SOURCE_DIR}
+            --work-dir ${CMAKE_CURRENT_BINARY_DIR}/reference_model)
+endif()
