@@ -87,40 +87,74 @@ PdsTree::PdsTree(const Pag& pag, int root, int max_depth)
   for (int v = 0; v < n; ++v) {
     if (member[v]) members_.push_back(v);
   }
-  // Breadth-first insertion means the first occurrence of a node has its minimal depth.
   for (size_t i = 1; i < nodes_.size(); ++i) {
     int& d = min_depth_[nodes_[i].origin];
     if (d < 0 || nodes_[i].depth < d) d = nodes_[i].depth;
   }
+  // Root-path bitsets: a child's path is its parent's plus its own origin.
+  words_ = (n + 63) / 64;
+  occurrences_.resize(n);
+  path_bits_.assign(nodes_.size() * words_, 0);
+  for (size_t t = 0; t < nodes_.size(); ++t) {
+    for (int child : nodes_[t].children) {
+      std::copy_n(&path_bits_[t * words_], words_, &path_bits_[child * words_]);
+      const int origin = nodes_[child].origin;
+      path_bits_[child * words_ + origin / 64] |= std::uint64_t{1} << (origin % 64);
+      occurrences_[origin].push_back(child);
+    }
+  }
+}
+
+bool PdsTree::PathWithin(int tree_node, const std::uint64_t* subset_bits) const {
+  const std::uint64_t* path = &path_bits_[tree_node * words_];
+  for (int w = 0; w < words_; ++w) {
+    if ((path[w] & ~subset_bits[w]) != 0) return false;
+  }
+  return true;
 }
 
 bool PdsTree::IsLegalConditioningSet(const std::vector<int>& subset) const {
-  if (subset.empty()) return true;
-  std::vector<char> in_subset(num_graph_nodes_, 0);
-  for (int v : subset) in_subset[v] = 1;
-  std::vector<char> reached(num_graph_nodes_, 0);
-  // Walk the tree through nodes of the subset only; every subset node met on the way is reachable.
-  std::vector<int> stack{0};
-  while (!stack.empty()) {
-    const int t = stack.back();
-    stack.pop_back();
-    for (int child : nodes_[t].children) {
-      const int origin = nodes_[child].origin;
-      if (!in_subset[origin]) continue;
-      reached[origin] = 1;
-      stack.push_back(child);
-    }
-  }
+  // A node of the subset is reachable through subset nodes when one of its tree positions has a
+  // root path made of subset nodes only (the reference's recursive is_reachable, as bitsets).
+  std::vector<std::uint64_t> bits(words_, 0);
+  for (int v : subset) bits[v / 64] |= std::uint64_t{1} << (v % 64);
   for (int v : subset) {
-    if (!reached[v]) return false;
+    bool reachable = false;
+    for (int t : occurrences_[v]) {
+      if (PathWithin(t, bits.data())) {
+        reachable = true;
+        break;
+      }
+    }
+    if (!reachable) return false;
   }
   return true;
 }
 
 std::vector<PdsTree::Subset> PdsTree::LegalSubsets(int size) const {
+  return LegalSubsets(size, std::vector<bool>(num_graph_nodes_, true));
+}
+
+std::vector<PdsTree::Subset> PdsTree::LegalSubsets(int size, const std::vector<bool>& allowed) const {
+  std::vector<int> pool;
+  for (int v : members_) {
+    if (allowed[v]) pool.push_back(v);
+  }
   std::vector<Subset> out;
-  ForEachCombination(members_, size, [&](const std::vector<int>& combination) {
-    if (!IsLegalConditioningSet(combination)) return;
+  std::vector<std::uint64_t> bits(words_, 0);
+  ForEachCombination(pool, size, [&](const std::vector<int>& combination) {
+    std::fill(bits.begin(), bits.end(), 0);
+    for (int v : combination) bits[v / 64] |= std::uint64_t{1} << (v % 64);
+    for (int v : combination) {
+      bool reachable = false;
+      for (int t : occurrences_[v]) {
+        if (PathWithin(t, bits.data())) {
+          reachable = true;
+          break;
+        }
+      }
+      if (!reachable) return;
+    }
     int sum = 0;
     for (int v : combination) sum += min_depth_[v];
     out.push_back({combination, sum});
@@ -131,28 +165,22 @@ std::vector<PdsTree::Subset> PdsTree::LegalSubsets(int size) const {
 std::vector<CandidateSet> IcdSepCandidates(const Pag& pag, int x, int y, int r) {
   const PdsTree tree_x(pag, x, r);
   const PdsTree tree_y(pag, y, r);
-  std::vector<PdsTree::Subset> all = tree_x.LegalSubsets(r);
-  std::vector<PdsTree::Subset> from_y = tree_y.LegalSubsets(r);
-  all.insert(all.end(), std::make_move_iterator(from_y.begin()),
-             std::make_move_iterator(from_y.end()));
-
-  std::vector<bool> ancestor_of_x;
-  std::vector<bool> ancestor_of_y;
   std::vector<CandidateSet> out;
-  for (PdsTree::Subset& subset : all) {
-    const auto& nodes = subset.nodes;
-    if (std::find(nodes.begin(), nodes.end(), x) != nodes.end() ||
-        std::find(nodes.begin(), nodes.end(), y) != nodes.end()) {
-      continue;
+  if (static_cast<int>(tree_x.members().size()) < r && static_cast<int>(tree_y.members().size()) < r) {
+    return out;
+  }
+  // The reference filters the legal sets afterwards (no x or y, every node a possible ancestor of x
+  // or y); restricting the combinations to allowed nodes first keeps the same sets in the same order.
+  const std::vector<bool> ancestor_of_x = PossibleAncestors(pag, x);
+  const std::vector<bool> ancestor_of_y = PossibleAncestors(pag, y);
+  std::vector<bool> allowed(pag.num_nodes());
+  for (int v = 0; v < pag.num_nodes(); ++v) {
+    allowed[v] = v != x && v != y && (ancestor_of_x[v] || ancestor_of_y[v]);
+  }
+  for (const PdsTree* tree : {&tree_x, &tree_y}) {
+    for (PdsTree::Subset& subset : tree->LegalSubsets(r, allowed)) {
+      out.push_back({std::move(subset.nodes), subset.distance_sum});
     }
-    if (ancestor_of_x.empty()) {
-      ancestor_of_x = PossibleAncestors(pag, x);
-      ancestor_of_y = PossibleAncestors(pag, y);
-    }
-    bool all_ancestors = true;
-    for (int z : nodes) all_ancestors = all_ancestors && (ancestor_of_x[z] || ancestor_of_y[z]);
-    if (!all_ancestors) continue;
-    out.push_back({std::move(subset.nodes), subset.distance_sum});
   }
   std::stable_sort(out.begin(), out.end(), [](const CandidateSet& a, const CandidateSet& b) {
     return a.distance_sum < b.distance_sum;

@@ -8,6 +8,7 @@
 #ifndef AVDRL_COMMON_CAUSAL_PDS_TREE_H_
 #define AVDRL_COMMON_CAUSAL_PDS_TREE_H_
 
+#include <cstdint>
 #include <vector>
 
 #include "common/causal/pag.h"
@@ -38,6 +39,10 @@ class PdsTree {
   // Every legal `size`-combination of members(), in lexicographic order.
   std::vector<Subset> LegalSubsets(int size) const;
 
+  // The same restricted to members with allowed[node] true (the order of the survivors is the
+  // same as in LegalSubsets). REQUIRES: allowed.size() == number of graph nodes.
+  std::vector<Subset> LegalSubsets(int size, const std::vector<bool>& allowed) const;
+
  private:
   struct TreeNode {
     int origin;                 // graph node
@@ -45,10 +50,16 @@ class PdsTree {
     std::vector<int> children;  // indices into nodes_, in insertion order
   };
 
+  // True when the tree node's path from the root (root excluded) uses only nodes of `subset_bits`.
+  bool PathWithin(int tree_node, const std::uint64_t* subset_bits) const;
+
   int num_graph_nodes_;
+  int words_;                    // 64-bit words of a node bitset
   std::vector<TreeNode> nodes_;  // nodes_[0] is the root
   std::vector<int> members_;
-  std::vector<int> min_depth_;  // per graph node, -1 when absent
+  std::vector<int> min_depth_;                  // per graph node, -1 when absent
+  std::vector<std::vector<int>> occurrences_;   // per graph node, its tree nodes
+  std::vector<std::uint64_t> path_bits_;        // (tree nodes x words_): origins on the root path
 };
 
 // A candidate conditioning set for one edge and its sum of minimal PDS-tree depths.

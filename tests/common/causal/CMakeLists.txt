@@ -14,3 +14,4 @@ avdrl_add_test(causal_correlation_test SOURCES correlation_test.cc DEPS avdrl_ca
 avdrl_add_test(causal_ts_icd_test SOURCES ts_icd_test.cc DEPS avdrl_causal)
 avdrl_add_test(causal_command_test SOURCES causal_command_test.cc
                DEPS avdrl_causal avdrl_causal_test_util avdrl_util)
+avdrl_add_benchmark(causal_benchmark SOURCES causal_benchmark.cc DEPS avdrl_causal)
