@@ -96,12 +96,12 @@ absl::StatusOr<bool> CiTest::IsIndependent(int x, int y, absl::Span<const int> z
   key.push_back(std::max(x, y));
   key.insert(key.end(), sorted_z.begin(), sorted_z.end());
   if (auto it = cache_.find(key); it != cache_.end()) return Decide(it->second);
+  Require(sorted_z.size() < tests_per_size_.size(), "conditioning set smaller than num_vars - 1");
 
   absl::StatusOr<double> score = ComputeScore(x, y, sorted_z);
   if (!score.ok()) return score.status();
   const bool independent = Decide(*score);
   cache_.emplace(std::move(key), *score);
-  Require(sorted_z.size() < tests_per_size_.size(), "conditioning set smaller than num_vars - 1");
   ++tests_per_size_[sorted_z.size()];
   records_.push_back({x, y, std::vector<int>(z.begin(), z.end()), *score, independent});
   return independent;

@@ -1,7 +1,15 @@
-"""Generates random cases and causality-lab's answers for them (verification harness, not shipped)."""
+"""Writes random causal-discovery cases and causality-lab's answers for them (reference_cases.txt).
+
+Usage: CAUSALITY_LAB=/path/to/causality-lab python3 make_reference_cases.py OUT SEED \
+           N_ORACLE N_DATA N_ATTENTION N_TS
+Needs numpy and scipy (Debian: python3-numpy python3-scipy). BIG=1 draws 9-15-node graphs and
+TS windows of up to 21 nodes instead of at most 8 nodes. See README.md for the TS-ICD patch.
+"""
 import sys, random, os
 BIG = os.environ.get('BIG') == '1'
-sys.path.insert(0, '/tmp/cl')
+if 'CAUSALITY_LAB' not in os.environ:
+    sys.exit('set CAUSALITY_LAB to a checkout of IntelLabs/causality-lab')
+sys.path.insert(0, os.environ['CAUSALITY_LAB'])
 import numpy as np
 from graphical_models import DAG
 from causal_discovery_utils.cond_indep_tests import DSep, CondIndepParCorr
