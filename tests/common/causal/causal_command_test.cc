@@ -252,7 +252,7 @@ TEST_F(CausalCommandTest, InputErrors) {
   EXPECT_FALSE(fs::exists(Path("out/pag.csv")));
 }
 
-TEST(ParseCausalCommandArgsTest, FlagErrors) {
+TEST(CausalCommandArgsTest, FlagErrors) {
   struct Case {
     std::vector<std::string> args;
     std::string message;

@@ -74,7 +74,7 @@ double ResidualCorrelation(const Eigen::MatrixXd& x, int a, int b, const std::ve
   return Dot(ra, rb) / std::sqrt(Dot(ra, ra) * Dot(rb, rb));
 }
 
-TEST(PartialCorrelationTest, MatchesRegressionResiduals) {
+TEST(CausalPartialCorrelationTest, MatchesRegressionResiduals) {
   const Eigen::MatrixXd x = SimulatedData(2000, kSeed);
   absl::StatusOr<Eigen::MatrixXd> r = PearsonCorrelation(x);
   ASSERT_TRUE(r.ok());
@@ -96,7 +96,7 @@ TEST(PartialCorrelationTest, MatchesRegressionResiduals) {
 }
 
 // scipy: 2 * norm.sf(sqrt(n - k - 3) * |atanh(rho)|).
-TEST(FisherZPValueTest, GoldenValuesFromScipy) {
+TEST(CausalFisherZPValueTest, GoldenValuesFromScipy) {
   struct Golden {
     double rho;
     std::int64_t n;
@@ -127,7 +127,7 @@ Eigen::MatrixXd Equicorrelated(int p, double rho) {
   return r;
 }
 
-TEST(PartialCorrelationTestTest, IndependentIffPValueStrictlyAboveAlpha) {
+TEST(CausalPartialCorrelationCiTest, IndependentIffPValueStrictlyAboveAlpha) {
   const Eigen::MatrixXd r = Equicorrelated(3, 0.1);
   const double p = FisherZPValue(0.1, 100, 0);
   PartialCorrelationTest at_p(r, 100, p);
@@ -140,7 +140,7 @@ TEST(PartialCorrelationTestTest, IndependentIffPValueStrictlyAboveAlpha) {
   EXPECT_TRUE(*below);
 }
 
-TEST(PartialCorrelationTestTest, CacheCountsEachTestOnce) {
+TEST(CausalPartialCorrelationCiTest, CacheCountsEachTestOnce) {
   const Eigen::MatrixXd r = Equicorrelated(4, 0.3);
   PartialCorrelationTest ci(r, 500, 0.01);
   ASSERT_TRUE(ci.IsIndependent(0, 1, {}).ok());
@@ -158,7 +158,7 @@ TEST(PartialCorrelationTestTest, CacheCountsEachTestOnce) {
   EXPECT_EQ(ci.records()[0].independent, ci.records()[0].score > 0.01);
 }
 
-TEST(PartialCorrelationTestTest, ReferenceEarlyOuts) {
+TEST(CausalPartialCorrelationCiTest, ReferenceEarlyOuts) {
   // R(x, y) >= 1 with no conditioning, or R(x, z) >= 1 with one: p = 0, dependent.
   Eigen::MatrixXd r = Equicorrelated(3, 0.2);
   r(0, 1) = r(1, 0) = 1.0;
@@ -169,7 +169,7 @@ TEST(PartialCorrelationTestTest, ReferenceEarlyOuts) {
   EXPECT_EQ(ci.records()[1].score, 0.0);
 }
 
-TEST(PartialCorrelationTestTest, SingularSubMatrixIsAnError) {
+TEST(CausalPartialCorrelationCiTest, SingularSubMatrixIsAnError) {
   // Variables 2 and 3 are identical, so R({0, 1, 2, 3}) is singular.
   Eigen::MatrixXd r(4, 4);
   r << 1, .8, .5, .5,  //
@@ -185,7 +185,7 @@ TEST(PartialCorrelationTestTest, SingularSubMatrixIsAnError) {
   EXPECT_EQ(ci.total_tests(), 0);  // errors are neither cached nor counted
 }
 
-TEST(PartialCorrelationTestTest, TooFewSamplesForTheConditioningSetIsAnError) {
+TEST(CausalPartialCorrelationCiTest, TooFewSamplesForTheConditioningSetIsAnError) {
   PartialCorrelationTest ci(Equicorrelated(5, 0.3), 6, 0.01);
   const int z2[] = {2, 3};
   EXPECT_TRUE(ci.IsIndependent(0, 1, z2).ok());  // n - 2 - 3 = 1
@@ -197,7 +197,7 @@ TEST(PartialCorrelationTestTest, TooFewSamplesForTheConditioningSetIsAnError) {
       << result.status();
 }
 
-TEST(DSeparationOracleTest, ChainForkColliderAndDescendant) {
+TEST(CausalDSeparationOracleTest, ChainForkColliderAndDescendant) {
   // 0 -> 1 -> 2, 1 <- 3 -> 4, 2 -> 5 <- 4, 5 -> 6.
   const Dag dag(7, {{0, 1}, {1, 2}, {3, 1}, {3, 4}, {2, 5}, {4, 5}, {5, 6}});
   EXPECT_FALSE(dag.DSeparated(0, 2, {}));

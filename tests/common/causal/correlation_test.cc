@@ -20,7 +20,7 @@ Eigen::MatrixXd RandomData(int n, int p, std::uint64_t seed) {
   return x;
 }
 
-TEST(PearsonCorrelationTest, MatchesATwoPassComputation) {
+TEST(CausalPearsonCorrelationTest, MatchesATwoPassComputation) {
   const Eigen::MatrixXd x = RandomData(500, 4, kSeed);
   absl::StatusOr<Eigen::MatrixXd> r = PearsonCorrelation(x);
   ASSERT_TRUE(r.ok()) << r.status();
@@ -44,7 +44,7 @@ TEST(PearsonCorrelationTest, MatchesATwoPassComputation) {
   EXPECT_GT((*r)(0, 1), 0.3);  // the simulated dependence is there
 }
 
-TEST(PearsonCorrelationTest, Errors) {
+TEST(CausalPearsonCorrelationTest, Errors) {
   Eigen::MatrixXd x = RandomData(10, 3, kSeed);
   x(4, 2) = std::nan("");
   absl::StatusOr<Eigen::MatrixXd> nan = PearsonCorrelation(x);
@@ -62,7 +62,7 @@ TEST(PearsonCorrelationTest, Errors) {
             absl::StatusCode::kInvalidArgument);
 }
 
-TEST(AttentionCorrelationTest, UncentredSecondMoments) {
+TEST(CausalAttentionCorrelationTest, UncentredSecondMoments) {
   // Rows are nodes. K = A A^T = [[0.5, 0.3], [0.3, 0.26]] for A = [[0.5, 0.5], [0.1, 0.5]].
   Eigen::MatrixXd a(2, 2);
   a << 0.5, 0.5, 0.1, 0.5;
@@ -84,7 +84,7 @@ TEST(AttentionCorrelationTest, UncentredSecondMoments) {
   EXPECT_LT((*centred)(0, 2), 0.0);
 }
 
-TEST(AttentionCorrelationTest, RejectsAZeroRow) {
+TEST(CausalAttentionCorrelationTest, RejectsAZeroRow) {
   Eigen::MatrixXd a = Eigen::MatrixXd::Constant(3, 4, 0.25);
   a.row(1).setZero();
   absl::StatusOr<Eigen::MatrixXd> r = AttentionCorrelation(a);
@@ -92,7 +92,7 @@ TEST(AttentionCorrelationTest, RejectsAZeroRow) {
   EXPECT_NE(r.status().message().find("attention row 1"), std::string::npos);
 }
 
-TEST(ValidateCorrelationMatrixTest, AcceptsAndRejects) {
+TEST(CausalValidateCorrelationMatrixTest, AcceptsAndRejects) {
   Eigen::MatrixXd r(3, 3);
   r << 1, 0.5, 0.2, 0.5, 1, 0.3, 0.2, 0.3, 1;
   EXPECT_TRUE(ValidateCorrelationMatrix(r).ok());
@@ -120,7 +120,7 @@ TEST(ValidateCorrelationMatrixTest, AcceptsAndRejects) {
   EXPECT_NE(ValidateCorrelationMatrix(big).message().find("outside [-1, 1]"), std::string::npos);
 }
 
-TEST(UnrollTimeSeriesTest, PresentFirstLayout) {
+TEST(CausalUnrollTimeSeriesTest, PresentFirstLayout) {
   // Two variables over four steps: value = 10 * step + variable.
   Eigen::MatrixXd series(4, 2);
   for (int t = 0; t < 4; ++t) {

@@ -78,9 +78,9 @@ void ExpectMatchesExample(const Example& e, const IcdResult& result, const CiTes
   }
 }
 
-class WorkedExampleTest : public ::testing::TestWithParam<std::string> {};
+class CausalWorkedExampleTest : public ::testing::TestWithParam<std::string> {};
 
-TEST_P(WorkedExampleTest, FromTheCorrelationMatrix) {
+TEST_P(CausalWorkedExampleTest, FromTheCorrelationMatrix) {
   const Example e = LoadExample(GetParam());
   absl::StatusOr<CsvTable> corr =
       ReadNumericCsv(testing::SharedIcdDataPath(GetParam() + "_corr.csv"), /*has_header=*/false);
@@ -93,7 +93,7 @@ TEST_P(WorkedExampleTest, FromTheCorrelationMatrix) {
   ExpectMatchesExample(e, *result, ci, GetParam() + " (correlation)");
 }
 
-TEST_P(WorkedExampleTest, FromTheData) {
+TEST_P(CausalWorkedExampleTest, FromTheData) {
   const Example e = LoadExample(GetParam());
   absl::StatusOr<CsvTable> data =
       ReadNumericCsv(testing::SharedIcdDataPath(GetParam() + "_data.csv"), /*has_header=*/true);
@@ -108,7 +108,7 @@ TEST_P(WorkedExampleTest, FromTheData) {
   ExpectMatchesExample(e, *result, ci, GetParam() + " (data)");
 }
 
-INSTANTIATE_TEST_SUITE_P(SharedData, WorkedExampleTest,
+INSTANTIATE_TEST_SUITE_P(SharedData, CausalWorkedExampleTest,
                          ::testing::Values("w1_chain", "w2_discriminating_path",
                                            "w3_latent_bidirected", "w4_y_structure"));
 
@@ -117,7 +117,7 @@ Dag NotebookDag() {
   return Dag(7, {{5, 1}, {0, 1}, {6, 2}, {0, 2}, {5, 3}, {2, 3}, {6, 4}, {1, 4}});
 }
 
-TEST(IcdOracleTest, NotebookDagGivesItsPagCountsAndSepsets) {
+TEST(CausalIcdOracleTest, NotebookDagGivesItsPagCountsAndSepsets) {
   DSeparationOracle oracle(NotebookDag());
   absl::StatusOr<IcdResult> result = RunIcd(5, &oracle);
   ASSERT_TRUE(result.ok()) << result.status();
@@ -134,7 +134,7 @@ TEST(IcdOracleTest, NotebookDagGivesItsPagCountsAndSepsets) {
   EXPECT_EQ(result->last_r, 4);
 }
 
-TEST(IcdOracleTest, IterationsAreAnytime) {
+TEST(CausalIcdOracleTest, IterationsAreAnytime) {
   DSeparationOracle oracle(NotebookDag());
   IcdLearner learner(5, &oracle);
   std::vector<int> edges_after;
@@ -153,7 +153,7 @@ TEST(IcdOracleTest, IterationsAreAnytime) {
   EXPECT_EQ(total_after, (std::vector<std::int64_t>{10, 34, 37, 38, 38}));
 }
 
-TEST(IcdOracleTest, PrecomputedCandidatesGiveTheSamePag) {
+TEST(CausalIcdOracleTest, PrecomputedCandidatesGiveTheSamePag) {
   DSeparationOracle lazy_oracle(NotebookDag());
   DSeparationOracle eager_oracle(NotebookDag());
   IcdOptions eager;
@@ -165,7 +165,7 @@ TEST(IcdOracleTest, PrecomputedCandidatesGiveTheSamePag) {
 }
 
 // Without latents and with a collider, the oracle PAG has the v-structure and R1's tail.
-TEST(IcdOracleTest, YStructure) {
+TEST(CausalIcdOracleTest, YStructure) {
   // X1 -> Y <- X2, Y -> Z.
   DSeparationOracle oracle(Dag(4, {{0, 2}, {1, 2}, {2, 3}}));
   absl::StatusOr<IcdResult> result = RunIcd(4, &oracle);
@@ -176,7 +176,7 @@ TEST(IcdOracleTest, YStructure) {
 
 // A DAG oracle has no selection bias, so R5-R7 must not change its PAG: the flag's two settings agree
 // (0 -> 1 -> 2 <- 3 <- 0: a collider at 2, circles elsewhere).
-TEST(IcdOracleTest, SelectionBiasRulesLeaveADagOraclePagAlone) {
+TEST(CausalIcdOracleTest, SelectionBiasRulesLeaveADagOraclePagAlone) {
   const std::vector<std::pair<int, int>> edges = {{0, 1}, {1, 2}, {0, 3}, {3, 2}};
   DSeparationOracle with_oracle(Dag(4, edges));
   DSeparationOracle without_oracle(Dag(4, edges));
@@ -190,7 +190,7 @@ TEST(IcdOracleTest, SelectionBiasRulesLeaveADagOraclePagAlone) {
             (std::vector<std::string>{"0 o-o 1", "0 o-o 3", "1 --> 2", "2 <-- 3"}));
 }
 
-TEST(IcdErrorTest, CiErrorsPropagate) {
+TEST(CausalIcdErrorTest, CiErrorsPropagate) {
   // Three variables, n = 4: the r = 0 tests work (n - 3 = 1) but r = 1 needs n >= 5.
   Eigen::MatrixXd r(3, 3);
   r << 1, 0.9, 0.9, 0.9, 1, 0.9, 0.9, 0.9, 1;

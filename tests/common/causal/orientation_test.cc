@@ -30,7 +30,7 @@ Pag UncoveredPathGraph() {
   return pag;
 }
 
-TEST(UncoveredPathTest, ReferenceCases) {
+TEST(CausalUncoveredPathTest, ReferenceCases) {
   EXPECT_FALSE(FindUncoveredPath(Pag::Complete(10, o), 3, 9, 4, 2).has_value());
   Pag pag = UncoveredPathGraph();
   EXPECT_EQ(FindUncoveredPath(pag, 3, 9, 4, 2), (std::vector<int>{4, 5, 8, 1, 2}));
@@ -50,7 +50,7 @@ Pag Cycle(int n) {
   return pag;
 }
 
-TEST(Rule5Test, CircleCyclesBecomeUndirected) {
+TEST(CausalRule5Test, CircleCyclesBecomeUndirected) {
   for (int n : {4, 5}) {
     Pag pag = Cycle(n);
     EXPECT_TRUE(OrientRule5(&pag));
@@ -58,7 +58,7 @@ TEST(Rule5Test, CircleCyclesBecomeUndirected) {
   }
 }
 
-TEST(Rule5Test, PartiallyTriangulatedCycle) {
+TEST(CausalRule5Test, PartiallyTriangulatedCycle) {
   Pag pag = Cycle(5);
   pag.AddEdge(2, 4, o, o);  // triangle 2, 3, 4
   EXPECT_TRUE(OrientRule5(&pag));
@@ -70,7 +70,7 @@ TEST(Rule5Test, PartiallyTriangulatedCycle) {
   EXPECT_TRUE(pag.IsEdge(2, 4, t, t));
 }
 
-TEST(Rule5Test, TriangulatedCycleIsUnchanged) {
+TEST(CausalRule5Test, TriangulatedCycleIsUnchanged) {
   Pag pag = Cycle(5);
   pag.AddEdge(2, 4, o, o);
   pag.AddEdge(2, 0, o, o);
@@ -79,7 +79,7 @@ TEST(Rule5Test, TriangulatedCycleIsUnchanged) {
   EXPECT_EQ(pag, before);
 }
 
-TEST(Rule6Test, TailsSpreadFromAnUndirectedEdge) {
+TEST(CausalRule6Test, TailsSpreadFromAnUndirectedEdge) {
   Pag pag(5);
   pag.AddEdge(0, 1, t, t);
   pag.AddEdge(1, 2, o, t);
@@ -91,7 +91,7 @@ TEST(Rule6Test, TailsSpreadFromAnUndirectedEdge) {
   EXPECT_TRUE(pag.IsEdge(1, 4, t, o));
 }
 
-TEST(Rule6Test, AfterRule5OnAChordedCycle) {
+TEST(CausalRule6Test, AfterRule5OnAChordedCycle) {
   Pag pag = Cycle(5);
   pag.AddEdge(2, 4, o, o);
   OrientRule5(&pag);
@@ -100,7 +100,7 @@ TEST(Rule6Test, AfterRule5OnAChordedCycle) {
   EXPECT_TRUE(pag.IsEdge(4, 3, t, o));
 }
 
-TEST(Rule7Test, TailFromAPartiallyUndirectedEdge) {
+TEST(CausalRule7Test, TailFromAPartiallyUndirectedEdge) {
   Pag pag(5);
   pag.AddEdge(0, 1, t, o);
   pag.AddEdge(1, 2, o, t);
@@ -114,7 +114,7 @@ TEST(Rule7Test, TailFromAPartiallyUndirectedEdge) {
   EXPECT_TRUE(pag.IsEdge(0, 1, t, t));
 }
 
-TEST(Rule8Test, BothAntecedents) {
+TEST(CausalRule8Test, BothAntecedents) {
   for (Mark at_1 : {a, o}) {
     Pag pag(3);
     pag.AddEdge(0, 1, t, at_1);
@@ -125,7 +125,7 @@ TEST(Rule8Test, BothAntecedents) {
   }
 }
 
-TEST(Rule9Test, UncoveredPotentiallyDirectedPath) {
+TEST(CausalRule9Test, UncoveredPotentiallyDirectedPath) {
   Pag pag(5);
   pag.AddEdge(0, 1, o, a);
   pag.AddEdge(0, 2, o, o);
@@ -141,7 +141,7 @@ TEST(Rule9Test, UncoveredPotentiallyDirectedPath) {
   EXPECT_TRUE(pag.IsEdge(4, 1, o, o));
 }
 
-TEST(Rule9Test, ArrowheadBreaksThePath) {
+TEST(CausalRule9Test, ArrowheadBreaksThePath) {
   Pag pag(5);
   pag.AddEdge(0, 1, o, a);
   pag.AddEdge(0, 2, o, o);
@@ -167,7 +167,7 @@ Pag Rule10Trivial() {
   return pag;
 }
 
-TEST(Rule10Test, TwoTrivialPaths) {
+TEST(CausalRule10Test, TwoTrivialPaths) {
   Pag pag = Rule10Trivial();
   EXPECT_TRUE(OrientRule10(&pag));
   EXPECT_TRUE(pag.IsEdge(0, 2, t, a));
@@ -175,7 +175,7 @@ TEST(Rule10Test, TwoTrivialPaths) {
   EXPECT_TRUE(pag.IsEdge(0, 3, o, a));
 }
 
-TEST(Rule10Test, BridgedPathsDoNotOrient) {
+TEST(CausalRule10Test, BridgedPathsDoNotOrient) {
   Pag pag = Rule10Trivial();
   pag.AddEdge(1, 3, o, o);
   const Pag before = pag;
@@ -195,7 +195,7 @@ Pag Rule10OneUncovered() {
   return pag;
 }
 
-TEST(Rule10Test, OneTrivialAndOneUncoveredPath) {
+TEST(CausalRule10Test, OneTrivialAndOneUncoveredPath) {
   Pag pag = Rule10OneUncovered();
   EXPECT_TRUE(OrientRule10(&pag));
   EXPECT_TRUE(pag.IsEdge(0, 2, t, a));
@@ -204,7 +204,7 @@ TEST(Rule10Test, OneTrivialAndOneUncoveredPath) {
   EXPECT_TRUE(pag.IsEdge(5, 1, o, o));
 }
 
-TEST(Rule10Test, AdjacentFirstNodesDoNotOrient) {
+TEST(CausalRule10Test, AdjacentFirstNodesDoNotOrient) {
   Pag pag = Rule10OneUncovered();
   pag.AddEdge(4, 3, o, o);
   const Pag before = pag;
@@ -212,7 +212,7 @@ TEST(Rule10Test, AdjacentFirstNodesDoNotOrient) {
   EXPECT_EQ(pag, before);
 }
 
-TEST(Rule10Test, TwoUncoveredPaths) {
+TEST(CausalRule10Test, TwoUncoveredPaths) {
   Pag pag(7);
   pag.AddEdge(0, 2, o, a);
   pag.AddEdge(0, 3, o, a);
@@ -230,7 +230,7 @@ TEST(Rule10Test, TwoUncoveredPaths) {
 }
 
 // Jaber et al. 2019, Fig. 2(a), as in the reference's possible-ancestor test.
-TEST(PossibleAncestorsTest, JaberFigure2) {
+TEST(CausalPossibleAncestorsTest, JaberFigure2) {
   enum { X1, X2, Y1, Y2, Y3, Y4, Y5, kN };
   Pag pag(kN);
   pag.AddEdge(X1, X2, a, a);
@@ -259,7 +259,7 @@ TEST(PossibleAncestorsTest, JaberFigure2) {
   EXPECT_EQ(set_of(Y5), (std::vector<int>{Y4}));
 }
 
-TEST(DiscriminatingPathTest, FoundOnlyWhenTheInnerNodeIsACollider) {
+TEST(CausalDiscriminatingPathTest, FoundOnlyWhenTheInnerNodeIsACollider) {
   Pag pag(5);
   pag.AddEdge(0, 1, t, a);
   pag.AddEdge(1, 2, t, a);
@@ -271,7 +271,7 @@ TEST(DiscriminatingPathTest, FoundOnlyWhenTheInnerNodeIsACollider) {
   EXPECT_EQ(FindDiscriminatingPathStart(pag, 2, 3, 4), 0);
 }
 
-TEST(Rule0Test, VStructuresOnlyAddArrowheads) {
+TEST(CausalRule0Test, VStructuresOnlyAddArrowheads) {
   // 0 - 1 - 2 - 3 with sepset(0, 2) = {} and sepset(1, 3) = {}: both colliders, so 1 <-> 2.
   Pag pag(4);
   pag.AddEdge(0, 1, o, o);
@@ -294,7 +294,7 @@ TEST(Rule0Test, VStructuresOnlyAddArrowheads) {
   EXPECT_TRUE(chain.IsEdge(1, 2, o, o));
 }
 
-TEST(Rule1Test, AwayFromACollider) {
+TEST(CausalRule1Test, AwayFromACollider) {
   Pag pag(3);
   pag.AddEdge(0, 1, o, a);
   pag.AddEdge(1, 2, o, o);
@@ -303,7 +303,7 @@ TEST(Rule1Test, AwayFromACollider) {
   EXPECT_FALSE(OrientRule1(&pag));
 }
 
-TEST(Rule2Test, BothCases) {
+TEST(CausalRule2Test, BothCases) {
   // (i) 0 *-> 1 --> 2 and 0 *-o 2 => 0 *-> 2.
   Pag first(3);
   first.AddEdge(0, 1, o, a);
@@ -320,7 +320,7 @@ TEST(Rule2Test, BothCases) {
   EXPECT_TRUE(second.IsEdge(0, 2, o, a));
 }
 
-TEST(Rule3Test, DoubleTriangle) {
+TEST(CausalRule3Test, DoubleTriangle) {
   // 0 *-> 1 <-* 2, 0 *-o 3 o-* 2, 0 and 2 not adjacent, 3 *-o 1 => 3 *-> 1.
   Pag pag(4);
   pag.AddEdge(0, 1, o, a);
@@ -342,7 +342,7 @@ Pag DiscriminatingPathGraph() {
   return pag;
 }
 
-TEST(Rule4Test, TailWhenTheMiddleNodeSeparates) {
+TEST(CausalRule4Test, TailWhenTheMiddleNodeSeparates) {
   Pag pag = DiscriminatingPathGraph();
   SeparationSets sepsets(4);
   sepsets.Set(3, 2, {0, 1});
@@ -350,7 +350,7 @@ TEST(Rule4Test, TailWhenTheMiddleNodeSeparates) {
   EXPECT_TRUE(pag.IsEdge(1, 2, t, a));
 }
 
-TEST(Rule4Test, BidirectedWhenItDoesNot) {
+TEST(CausalRule4Test, BidirectedWhenItDoesNot) {
   Pag pag = DiscriminatingPathGraph();
   SeparationSets sepsets(4);
   sepsets.Set(3, 2, {0});
@@ -359,7 +359,7 @@ TEST(Rule4Test, BidirectedWhenItDoesNot) {
   EXPECT_TRUE(pag.IsEdge(1, 2, a, a));
 }
 
-TEST(MaximallyOrientTest, RunsToAFixpoint) {
+TEST(CausalMaximallyOrientTest, RunsToAFixpoint) {
   // 0 *-> 1 o-o 2 o-o 3 as a chain: R1 twice gives 1 --> 2 --> 3.
   Pag pag(4);
   pag.AddEdge(0, 1, o, a);

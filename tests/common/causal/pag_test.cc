@@ -9,7 +9,7 @@
 namespace avdrl::causal {
 namespace {
 
-TEST(PagTest, StoresTheMarkAtEachEnd) {
+TEST(CausalPagTest, StoresTheMarkAtEachEnd) {
   Pag pag(3);
   EXPECT_FALSE(pag.Adjacent(0, 1));
   EXPECT_EQ(pag.MarkAt(0, 1), Mark::kNone);
@@ -30,7 +30,7 @@ TEST(PagTest, StoresTheMarkAtEachEnd) {
   EXPECT_EQ(pag.NumEdges(), 0);
 }
 
-TEST(PagTest, CompleteResetNeighborsAndMarkSets) {
+TEST(CausalPagTest, CompleteResetNeighborsAndMarkSets) {
   Pag pag = Pag::Complete(4, Mark::kCircle);
   EXPECT_EQ(pag.NumEdges(), 6);
   EXPECT_EQ(pag.Neighbors(2), (std::vector<int>{0, 1, 3}));
@@ -44,7 +44,7 @@ TEST(PagTest, CompleteResetNeighborsAndMarkSets) {
 }
 
 // causality-lab's matrix convention (and pcalg's): M(i, j) is the mark at j.
-TEST(PagTest, AdjacencyMatrixIsMarkAtColumnAndRoundTrips) {
+TEST(CausalPagTest, AdjacencyMatrixIsMarkAtColumnAndRoundTrips) {
   Pag pag(3);
   pag.AddEdge(0, 1, Mark::kTail, Mark::kArrow);    // 0 --> 1
   pag.AddEdge(1, 2, Mark::kCircle, Mark::kArrow);  // 1 o-> 2
@@ -58,7 +58,7 @@ TEST(PagTest, AdjacencyMatrixIsMarkAtColumnAndRoundTrips) {
   EXPECT_EQ(*back, pag);
 }
 
-TEST(PagTest, FromAdjacencyMatrixRejectsBadMatrices) {
+TEST(CausalPagTest, FromAdjacencyMatrixRejectsBadMatrices) {
   EXPECT_EQ(Pag::FromAdjacencyMatrix(Eigen::MatrixXi::Zero(2, 3)).status().code(),
             absl::StatusCode::kInvalidArgument);
   Eigen::MatrixXi half = Eigen::MatrixXi::Zero(2, 2);
@@ -70,7 +70,7 @@ TEST(PagTest, FromAdjacencyMatrixRejectsBadMatrices) {
   EXPECT_EQ(Pag::FromAdjacencyMatrix(code).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
-TEST(PagFormatTest, EdgeSymbolsAndColours) {
+TEST(CausalPagFormatTest, EdgeSymbolsAndColours) {
   EXPECT_EQ(EdgeSymbol(Mark::kCircle, Mark::kCircle), "o-o");
   EXPECT_EQ(EdgeSymbol(Mark::kCircle, Mark::kArrow), "o->");
   EXPECT_EQ(EdgeSymbol(Mark::kArrow, Mark::kCircle), "<-o");
@@ -100,7 +100,7 @@ Pag AllColours() {
   return pag;
 }
 
-TEST(PagFormatTest, TextCsvAndDot) {
+TEST(CausalPagFormatTest, TextCsvAndDot) {
   const std::vector<std::string> names = {"A", "B", "C", "D", "E", "F"};
   const Pag pag = AllColours();
   EXPECT_EQ(PagToText(pag, names), "A o-o B\nB o-> C\nC <-> D\nD <-o E\nD --> F\n");
@@ -123,7 +123,7 @@ TEST(PagFormatTest, TextCsvAndDot) {
   EXPECT_NE(dot.find("dir=both"), std::string::npos);
 }
 
-TEST(PagFormatTest, ParsePagCsvRejectsMalformedText) {
+TEST(CausalPagFormatTest, ParsePagCsvRejectsMalformedText) {
   EXPECT_EQ(ParsePagCsv("0,1\n1,0\n").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(ParsePagCsv("# A B\n0,1\n").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(ParsePagCsv("# A B\n0,x\n1,0\n").status().code(), absl::StatusCode::kInvalidArgument);

@@ -73,7 +73,7 @@ absl::StatusOr<Outcome> RunCase(const testing::ReferenceCase& c) {
   return absl::InvalidArgumentError("unknown case kind " + c.kind);
 }
 
-TEST(ReferenceCasesTest, EveryCaseGivesCausalityLabsPagAndCounts) {
+TEST(CausalReferenceCasesTest, EveryCaseGivesCausalityLabsPagAndCounts) {
   absl::StatusOr<std::vector<testing::ReferenceCase>> cases =
       testing::ReadReferenceCases(CasesPath());
   ASSERT_TRUE(cases.ok()) << cases.status();

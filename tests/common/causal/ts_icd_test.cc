@@ -78,12 +78,12 @@ bool HasEdge(const std::vector<std::string>& lines, const std::string& edge) {
   return std::find(lines.begin(), lines.end(), edge) != lines.end();
 }
 
-TEST(TsIcdTest, NodeNamesArePresentFirst) {
+TEST(CausalTsIcdTest, NodeNamesArePresentFirst) {
   EXPECT_EQ(Names(), (std::vector<std::string>{"X0_t", "X1_t", "X2_t", "X0_t-1", "X1_t-1",
                                                "X2_t-1", "X0_t-2", "X1_t-2", "X2_t-2"}));
 }
 
-TEST(TsIcdTest, OraclePagShowsTheProcess) {
+TEST(CausalTsIcdTest, OraclePagShowsTheProcess) {
   DSeparationOracle oracle(ProcessDag());
   absl::StatusOr<IcdResult> result = RunTsIcd(kVars, kWindow, &oracle);
   ASSERT_TRUE(result.ok()) << result.status();
@@ -98,7 +98,7 @@ TEST(TsIcdTest, OraclePagShowsTheProcess) {
   EXPECT_FALSE(result->pag.Adjacent(1, 4));  // X1_t - X1_t-1
 }
 
-TEST(TsIcdTest, DataPagEqualsTheOraclePag) {
+TEST(CausalTsIcdTest, DataPagEqualsTheOraclePag) {
   DSeparationOracle oracle(ProcessDag());
   absl::StatusOr<IcdResult> expected = RunTsIcd(kVars, kWindow, &oracle);
   ASSERT_TRUE(expected.ok());
@@ -114,7 +114,7 @@ TEST(TsIcdTest, DataPagEqualsTheOraclePag) {
 // Invariants on the oracle's and the data's PAGs: every cross-time edge has its arrowhead at the
 // later node (background knowledge); every removed present-anchored pair had its time-shifted
 // copies removed with the shifted separating set while they fit in the window.
-TEST(TsIcdTest, BackgroundKnowledgeAndHomologousRemovals) {
+TEST(CausalTsIcdTest, BackgroundKnowledgeAndHomologousRemovals) {
   DSeparationOracle oracle(ProcessDag());
   absl::StatusOr<IcdResult> result = RunTsIcd(kVars, kWindow, &oracle);
   ASSERT_TRUE(result.ok());
@@ -150,7 +150,7 @@ TEST(TsIcdTest, BackgroundKnowledgeAndHomologousRemovals) {
   EXPECT_GT(removed_present_pairs, 5);
 }
 
-TEST(TsIcdTest, WithoutHomologyPastPairsAreNeverTested) {
+TEST(CausalTsIcdTest, WithoutHomologyPastPairsAreNeverTested) {
   DSeparationOracle with_homology(ProcessDag());
   DSeparationOracle without_homology(ProcessDag());
   TsIcdOptions options;
