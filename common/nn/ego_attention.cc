@@ -28,16 +28,20 @@ void AttendOneSampleBackward(int feature_size, int heads, int rows, const T* q,
   for (int h = 0; h < heads; ++h) {
     const int base = h * dh;
     const T* ph = p + h * rows;
+    // dL/dp_j: the rows' dot products advance together (independent chains, fixed order in c).
     T dp[kMaxAttentionRows];
+    for (int j = 0; j < rows; ++j) dp[j] = 0;
+    for (int c = 0; c < dh; ++c) {
+      const T g = d_out[base + c];
+      for (int j = 0; j < rows; ++j) dp[j] += g * values[j][base + c];
+    }
     T dot = 0;
     for (int j = 0; j < rows; ++j) {
       const bool used = !any || present[j];
-      dp[j] = 0;
-      if (used) {
-        for (int c = 0; c < dh; ++c) dp[j] += d_out[base + c] * values[j][base + c];
-      }
-      for (int c = 0; c < dh; ++c) dvalues[j][base + c] = used ? ph[j] * d_out[base + c] : T(0);
-      if (used) dot += ph[j] * dp[j];
+      if (!used) dp[j] = 0;  // an absent row's value may hold anything; it never counts
+      const T pj = used ? ph[j] : T(0);
+      for (int c = 0; c < dh; ++c) dvalues[j][base + c] = pj * d_out[base + c];
+      dot += pj * dp[j];
     }
     // Softmax backward; with no row present the scores are constants and get no gradient.
     T ds[kMaxAttentionRows];

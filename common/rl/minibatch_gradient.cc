@@ -51,8 +51,19 @@ void MinibatchGradient::Compute(const float* params, const float* observations, 
 }
 
 double ClipGradientNorm(double max_norm, std::vector<float>* grad) {
+  // kLanes independent double accumulators (element k goes to lane k % kLanes), added in lane
+  // order at the end: a fixed summation order that the compiler can still vectorise.
+  constexpr int kLanes = 16;
+  double lanes[kLanes] = {};
+  const float* g = grad->data();
+  const size_t n = grad->size();
+  size_t k = 0;
+  for (; k + kLanes <= n; k += kLanes) {
+    for (int j = 0; j < kLanes; ++j) lanes[j] += static_cast<double>(g[k + j]) * g[k + j];
+  }
+  for (int j = 0; k < n; ++k, ++j) lanes[j] += static_cast<double>(g[k]) * g[k];
   double sum = 0;
-  for (float g : *grad) sum += static_cast<double>(g) * g;
+  for (double lane : lanes) sum += lane;
   const double norm = std::sqrt(sum);
   if (max_norm > 0) {
     const double coef = max_norm / (norm + kClipEps);

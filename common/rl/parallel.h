@@ -4,11 +4,14 @@
 // costs about 150 us on the 2-core machine), never single samples, and the caller reduces the
 // parts' results in part order, so results depend on the number of parts but never on timing.
 //
+// Waits poll for a short while before blocking on a condition variable (see parallel.cc).
+//
 // Thread safety: Run must not be called concurrently; the function must be safe to run
 // concurrently for different parts.
 #ifndef AVDRL_COMMON_RL_PARALLEL_H_
 #define AVDRL_COMMON_RL_PARALLEL_H_
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
@@ -40,11 +43,11 @@ class PartRunner {
   std::mutex mu_;
   std::condition_variable start_cv_;
   std::condition_variable done_cv_;
-  // Guarded by mu_.
-  const std::function<void(int)>* job_ = nullptr;
-  uint64_t generation_ = 0;
-  int pending_ = 0;
-  bool stop_ = false;
+  // Written under mu_; atomics so that the waits can poll them before blocking.
+  const std::function<void(int)>* job_ = nullptr;  // guarded by mu_
+  std::atomic<uint64_t> generation_{0};
+  std::atomic<int> pending_{0};
+  std::atomic<bool> stop_{false};
 };
 
 }  // namespace avdrl::rl

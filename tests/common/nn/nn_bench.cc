@@ -45,6 +45,8 @@ void SetCounters(benchmark::State& state, int64_t flops_per_sample, int batch) {
   state.SetItemsProcessed(static_cast<int64_t>(samples));
   state.counters["GFLOPs"] =
       benchmark::Counter(samples * static_cast<double>(flops_per_sample) * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["peak_frac"] = benchmark::Counter(
+      samples * static_cast<double>(flops_per_sample) * 1e-9 / kPeakGflops, benchmark::Counter::kIsRate);
   state.counters["flops_per_sample"] = static_cast<double>(flops_per_sample);
 }
 

@@ -61,6 +61,7 @@ std::vector<To> Cast(const std::vector<From>& v) {
 }
 
 inline bool SameBits(const float* a, const float* b, int64_t n) {
+  if (n == 0) return true;
   return std::memcmp(a, b, sizeof(float) * static_cast<size_t>(n)) == 0;
 }
 

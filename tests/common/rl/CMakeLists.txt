@@ -11,6 +11,12 @@ avdrl_add_test(avdrl_rl_test
   DEPS avdrl_rl
 )
 
+avdrl_add_test(avdrl_rl_learning_test
+  SOURCES learning_test.cc
+  DEPS avdrl_rl
+  LABELS slow
+)
+
 avdrl_add_benchmark(avdrl_rl_bench
   SOURCES ppo_bench.cc
   DEPS avdrl_rl

@@ -19,6 +19,8 @@
 namespace avdrl::rl {
 namespace {
 
+// One core: AVX-512, two FMA units, 2.6 GHz: 166.4 GFLOP/s.
+constexpr double kPeakGflops = 166.4;
 constexpr int kEnvs = 8;
 constexpr int kSteps = 256;
 
@@ -75,13 +77,17 @@ void BM_PpoEpoch(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<int64_t>(samples));
   state.counters["GFLOPs"] = benchmark::Counter(
       samples * static_cast<double>(nn::TrainFlopsPerSample(r.spec)) * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["peak_frac"] = benchmark::Counter(
+      samples * static_cast<double>(nn::TrainFlopsPerSample(r.spec)) * 1e-9 / kPeakGflops,
+      benchmark::Counter::kIsRate);
   state.SetLabel(nn::DescribeArchitecture(r.spec));
 }
 
 BENCHMARK(BM_PpoEpoch)
     ->ArgNames({"heads", "minibatch", "threads"})
     ->ArgsProduct({{0, 1, 2, 4}, {64, 256}, {1, 2}})
-    ->Unit(benchmark::kMillisecond);
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace avdrl::rl

@@ -14,7 +14,6 @@
 #include "gtest/gtest.h"
 #include "tests/common/nn/grad_check.h"
 #include "tests/common/nn/test_util.h"
-#include "tests/common/rl/point_env.h"
 
 namespace avdrl::rl {
 namespace {
@@ -246,51 +245,6 @@ TEST(PpoUpdaterTest, TargetKlStopsEarly) {
   EXPECT_EQ(stats.epochs, 1);
   EXPECT_EQ(adam.step(), stats.minibatches - 1);  // the stopping minibatch takes no step
   EXPECT_LT(stats.minibatches, 128 / 64 + 1);
-}
-
-// PPO learns the point-reaching task: from a random policy's mean return of about -15 to better
-// than kTargetReturn over the last 100 episodes within kUpdates x 16 envs x 64 steps = 65,536
-// steps (seeded, so the result is fixed; the threshold leaves margin for other seeds too).
-TEST(PpoLearningTest, ReachesTheTargetReturnOnPointEnv) {
-  constexpr double kTargetReturn = -6.0;
-  constexpr int kUpdates = 64;
-  constexpr int kEnvs = 16, kSteps = 64;
-  proto::ModelConfig config;
-  config.set_architecture(proto::ARCH_MLP);
-  config.set_mlp_hidden_size(64);
-  config.set_feature_size(32);
-  config.set_head_hidden_size(32);
-  const proto::ModelSpec spec = *nn::MakeModelSpec(config);
-  const nn::PolicyNet<float> net = *nn::PolicyNet<float>::Create(spec);
-  std::vector<float> params = nn::InitialParameters(spec, 1);
-  PpoOptions options;  // SB3's defaults, but a 1e-3 learning rate and a 0.9 discount
-  options.learning_rate = 1e-3;
-  options.gamma = 0.9;
-  PpoUpdater updater(&net, options);
-  nn::Adam adam(net.num_params(), options.adam);
-  sim::Rng rng(3);
-  testing::PointEnv env(kEnvs, 5);
-  std::vector<sim::Rng> noise;
-  for (int e = 0; e < kEnvs; ++e) noise.emplace_back(1000 + e);
-  RolloutCollector collector;
-  RolloutBatch batch;
-  std::vector<double> returns;
-  double first = 0;
-  for (int u = 0; u < kUpdates; ++u) {
-    std::vector<sim::FinishedEpisode> episodes;
-    collector.Collect(&env, PolicyRef{&net, params.data()}, nullptr, false, &noise, kSteps, &batch, &episodes);
-    for (const auto& e : episodes) returns.push_back(e.stats.episode_return);
-    if (u == 0) {
-      for (const auto& e : episodes) first += e.stats.episode_return / episodes.size();
-    }
-    const PpoStats stats = updater.Update(batch, options.learning_rate, &params, &adam, &rng);
-    EXPECT_EQ(stats.first_minibatch_max_abs_ratio_deviation, 0.0);
-  }
-  double last100 = 0;
-  for (size_t k = returns.size() - 100; k < returns.size(); ++k) last100 += returns[k] / 100;
-  std::printf("point env: first update mean return %.2f, last 100 episodes %.2f\n", first, last100);
-  EXPECT_LT(first, -10.0);
-  EXPECT_GT(last100, kTargetReturn);
 }
 
 }  // namespace
