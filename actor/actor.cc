@@ -269,7 +269,9 @@ void Actor::MaybeHeartbeat(bool* lost) {
   absl::StatusOr<proto::Envelope> rep = control_->Request(std::move(req), RequestTimeout());
   if (rep.ok() && rep->has_heartbeat()) {
     missed_heartbeats_ = 0;
-    if (rep->heartbeat().current_version() > weights_.version()) {
+    if (rep->heartbeat().current_version() > weights_.version() ||
+        (rep->heartbeat().current_version() == weights_.version() &&
+         rep->heartbeat().batch_id() > weights_.batch_id())) {
       // A broadcast was missed (PUB drops for slow or joining subscribers): take a snapshot.
       if (absl::Status s = FetchWeights(); !s.ok()) {
         spdlog::warn("actor {}: weights snapshot failed: {}", actor_id_, std::string(s.message()));

@@ -163,6 +163,7 @@ void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& bo
       proto::Heartbeat* out = reply.mutable_heartbeat();
       out->set_actor_id(hb.actor_id());
       out->set_current_version(state_->weights.version());
+      out->set_batch_id(state_->weights.batch_id());
       break;
     }
     case proto::Envelope::kGetWeights:
