@@ -7,6 +7,7 @@
 #include "common/rl/config.h"
 #include "common/service/endpoint.h"
 #include "learner/learner.h"
+#include "learner/presets.h"
 #include "learner/status_client.h"
 #include "spdlog/sinks/basic_file_sink.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
@@ -36,7 +37,17 @@ int main(int argc, char** argv) {
       "`avdrl-learner status --connect tcp://HOST:PORT` prints a running learner's state."};
   std::string config_path, run_dir, trajectory_bind, weights_bind, control_bind;
   bool resume = false, insecure = false;
-  app.add_option("--config", config_path, "RunConfig in protobuf text format")->check(CLI::ExistingFile);
+  std::string preset;
+  int64_t total_env_steps = 0;
+  auto* config_opt =
+      app.add_option("--config", config_path, "RunConfig in protobuf text format")->check(CLI::ExistingFile);
+  app.add_option("--preset", preset,
+                 "a built-in RunConfig instead of --config: paper (2-head attention, PPO) or "
+                 "paper_baseline (MLP)")
+      ->excludes(config_opt);
+  app.add_option("--total-env-steps", total_env_steps,
+                 "override train.total_env_steps (e.g. for a short run of a preset)")
+      ->check(CLI::PositiveNumber);
   app.add_option("--run-dir", run_dir, "the run's folder (created if missing)");
   app.add_flag("--resume", resume, "continue the run in --run-dir from checkpoints/latest.pb");
   app.add_option("--trajectory-bind", trajectory_bind, "override learner.trajectory_bind");
@@ -63,11 +74,14 @@ int main(int argc, char** argv) {
     std::cout << (json ? avdrl::learner::StatusToJson(*st) : avdrl::learner::FormatStatus(*st));
     return 0;
   }
-  if (config_path.empty() || run_dir.empty()) {
-    return Fail("--config and --run-dir are required (or use the status subcommand); see --help");
+  if ((config_path.empty() && preset.empty()) || run_dir.empty()) {
+    return Fail("--run-dir and one of --config / --preset are required (or use the status "
+                "subcommand); see --help");
   }
-  absl::StatusOr<avdrl::proto::RunConfig> config = avdrl::rl::LoadRunConfig(config_path);
+  absl::StatusOr<avdrl::proto::RunConfig> config =
+      preset.empty() ? avdrl::rl::LoadRunConfig(config_path) : avdrl::learner::LoadPreset(preset);
   if (!config.ok()) return Fail(std::string(config.status().message()));
+  if (total_env_steps > 0) config->mutable_train()->set_total_env_steps(total_env_steps);
   avdrl::proto::LearnerConfig* lc = config->mutable_learner();
   if (!trajectory_bind.empty()) lc->set_trajectory_bind(trajectory_bind);
   if (!weights_bind.empty()) lc->set_weights_bind(weights_bind);

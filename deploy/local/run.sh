@@ -2,15 +2,18 @@
 # One-machine launcher: a learner, N actors and (when built) an evaluator following the run.
 # Ctrl-C (or SIGTERM) stops them all cleanly: the learner writes a final checkpoint.
 #
-#   deploy/local/run.sh [--config C.pbtxt] [--run-dir D] [--actors N] [--envs E] [--resume]
-#                       [--port-base P] [--no-eval] [--bin DIR]
+#   deploy/local/run.sh [--config C.pbtxt | --preset NAME] [--total-env-steps N] [--run-dir D]
+#                       [--actors N] [--envs E] [--resume] [--port-base P] [--no-eval] [--bin DIR]
 #
-# Defaults: the paper preset (deploy/configs/paper.pbtxt), run dir runs/local-<time>, 1 actor per
-# core with the run's env copies split evenly, ports 5555-5557, binaries in build/bin.
+# Defaults: the paper preset built into avdrl-learner (deploy/configs/paper.pbtxt: the 2-head
+# attention model, PPO), run dir runs/local-<time>, 1 actor per core with the run's env copies
+# split evenly, ports 5555-5557, binaries in build/bin.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 
-config="$here/deploy/configs/paper.pbtxt"
+config=""
+preset="paper"
+total_steps=""
 run_dir=""
 actors=$(nproc)
 envs=0
@@ -18,18 +21,22 @@ resume=""
 port_base=5555
 eval=1
 bin="$here/build/bin"
+eval_episodes=20
 extra_learner=()
 
 usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
 while (($#)); do
   case "$1" in
-    --config) config=$2; shift 2 ;;
+    --config) config=$2; preset=""; shift 2 ;;
+    --preset) preset=$2; config=""; shift 2 ;;
+    --total-env-steps) total_steps=$2; shift 2 ;;
     --run-dir) run_dir=$2; shift 2 ;;
     --actors) actors=$2; shift 2 ;;
     --envs) envs=$2; shift 2 ;;
     --resume) resume="--resume"; shift ;;
     --port-base) port_base=$2; shift 2 ;;
     --no-eval) eval=0; shift ;;
+    --eval-episodes) eval_episodes=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
     --learner-arg) extra_learner+=("$2"); shift 2 ;;
     -h|--help) usage; exit 0 ;;
@@ -40,7 +47,13 @@ done
 for b in avdrl-learner avdrl-actor; do
   [ -x "$bin/$b" ] || { echo "run.sh: $bin/$b not found: build first (scripts/setup.sh)" >&2; exit 1; }
 done
-[ -f "$config" ] || { echo "run.sh: config '$config' not found" >&2; exit 1; }
+if [ -n "$config" ]; then
+  [ -f "$config" ] || { echo "run.sh: config '$config' not found" >&2; exit 1; }
+  source_args=(--config "$config")
+else
+  source_args=(--preset "$preset")
+fi
+[ -z "$total_steps" ] || source_args+=(--total-env-steps "$total_steps")
 mkdir -p "$run_dir/logs"
 
 control="tcp://127.0.0.1:$((port_base + 2))"
@@ -60,7 +73,7 @@ cleanup() {
 }
 trap cleanup INT TERM EXIT
 
-"$bin/avdrl-learner" --config "$config" --run-dir "$run_dir" $resume \
+"$bin/avdrl-learner" "${source_args[@]}" --run-dir "$run_dir" $resume \
   --trajectory-bind "tcp://127.0.0.1:$port_base" --weights-bind "tcp://127.0.0.1:$((port_base + 1))" \
   --control-bind "$control" "${extra_learner[@]}" &
 learner=$!
@@ -83,8 +96,8 @@ for i in $(seq 1 "$actors"); do
   pids+=("$!")
 done
 if ((eval)) && [ -x "$bin/avdrl-evaluator" ]; then
-  "$bin/avdrl-evaluator" run --follow "$control" --episodes 20 --out "$run_dir/eval" \
-    >"$run_dir/logs/evaluator.log" 2>&1 &
+  "$bin/avdrl-evaluator" run --follow "$control" --episodes "$eval_episodes" --poll-s 5 \
+    --out "$run_dir/eval/curve" --quiet >"$run_dir/logs/evaluator.log" 2>&1 &
   pids+=("$!")
 fi
 echo "run.sh: learner pid $learner, $actors actor(s); run dir $run_dir; Ctrl-C to stop" >&2
@@ -96,5 +109,10 @@ rc=$?
 set -e
 pids=("${pids[@]:1}")
 cleanup
-echo "run.sh: done (learner exit code $rc); results in $run_dir" >&2
+if ((rc == 0 && eval)) && [ -x "$bin/avdrl-evaluator" ] && [ -f "$run_dir/checkpoints/latest.pb" ]; then
+  echo "run.sh: evaluating the final checkpoint on $eval_episodes fixed-seed episodes..." >&2
+  "$bin/avdrl-evaluator" run --checkpoint "$run_dir/checkpoints/latest.pb" \
+    --episodes "$eval_episodes" --out "$run_dir/eval/final" || rc=$?
+fi
+echo "run.sh: done (exit code $rc); results in $run_dir" >&2
 exit "$rc"
