@@ -118,6 +118,52 @@ TEST_F(ServiceTest, SynchronousRunIsReproducibleAndEqualsAvdrlTrain) {
   EXPECT_TRUE(init.ok() || init.status().code() == absl::StatusCode::kNotFound);
 }
 
+TEST_F(ServiceTest, ImitationThenPpoMatchesAvdrlTrain) {
+  // An expert: a briefly trained MLP baseline.
+  const std::string expert_config =
+      WriteConfig("expert", "seed: 8 num_envs: 2 steps_per_env: 32 total_env_steps: 128");
+  absl::StatusOr<proto::RunConfig> ec = rl::LoadRunConfig(expert_config);
+  ASSERT_TRUE(ec.ok()) << ec.status();
+  auto log = std::make_shared<spdlog::logger>("t", std::make_shared<spdlog::sinks::null_sink_mt>());
+  rl::TrainerOptions eo;
+  eo.run_dir = absl::StrCat(dir_, "/expert");
+  ASSERT_TRUE(rl::RunTraining(*ec, eo, log).ok());
+  // The student: the 2-head attention model, imitation for 256 steps, then PPO for 256 steps.
+  std::string config = WriteConfig(
+      "student",
+      absl::StrCat("seed: 9 num_envs: 4 steps_per_env: 32 total_env_steps: 256 "
+                   "imitation_env_steps: 256 expert_checkpoint: \"", dir_,
+                   "/expert/checkpoints/latest.pb\""));
+  {
+    std::ifstream in(config);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::ofstream(config) << absl::StrReplaceAll(
+        ss.str(), {{"model { architecture: ARCH_MLP }", "model { architecture: ARCH_EGO_ATTENTION attention_heads: 2 }"}});
+  }
+  Process learner = Learner(config, "dist");
+  Process a1 = Actor(3, "actor1");
+  Process a2 = Actor(1, "actor2");
+  ASSERT_EQ(learner.Wait(90s), 0) << learner.Log();
+  EXPECT_EQ(a1.Wait(10s), 0) << a1.Log();
+  EXPECT_EQ(a2.Wait(10s), 0) << a2.Log();
+  EXPECT_THAT(learner.Log(), ::testing::HasSubstr("imitation done after 256 env steps"));
+  absl::StatusOr<proto::RunConfig> sc = rl::LoadRunConfig(config);
+  ASSERT_TRUE(sc.ok()) << sc.status();
+  rl::TrainerOptions so;
+  so.run_dir = absl::StrCat(dir_, "/train");
+  ASSERT_TRUE(rl::RunTraining(*sc, so, log).ok());
+  const std::vector<float> dist = FinalParams("dist");
+  ASSERT_EQ(dist.size(), 42309u);
+  EXPECT_EQ(dist, FinalParams("train"));
+  auto ck = rl::ReadCheckpoint(absl::StrCat(dir_, "/dist/checkpoints/latest.pb"));
+  ASSERT_TRUE(ck.ok());
+  EXPECT_EQ(ck->counters().phase(), proto::PHASE_PPO);
+  EXPECT_EQ(ck->counters().imitation_env_steps(), 256);
+  EXPECT_EQ(ck->counters().env_steps(), 256);
+  EXPECT_TRUE(ck->has_expert());
+}
+
 TEST_F(ServiceTest, KilledActorIsCountedDeadTrainingGoesOnAndARestartedOneIsAccepted) {
   const std::string config =
       WriteConfig("c", "seed: 1 num_envs: 4 steps_per_env: 32 total_env_steps: 100000000");
