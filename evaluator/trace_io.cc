@@ -112,7 +112,19 @@ absl::StatusOr<bool> TraceReader::Next(proto::EpisodeTrace* episode) {
                                                    read_, " is truncated or corrupt"));
   }
   const int heads = header_.attention_heads();
+  const int lanes = header_.sim().lanes_count();
+  auto bad_lane = [&](const proto::EgoState& e) { return e.lane() < 0 || e.lane() >= lanes; };
+  if (episode->steps_size() > 0 && bad_lane(episode->final_ego())) {
+    return absl::InvalidArgumentError(absl::StrCat("trace '", path_, "': episode ", episode->episode(),
+                                                   " ends in lane ", episode->final_ego().lane(),
+                                                   " of a ", lanes, "-lane road"));
+  }
   for (const proto::TraceStep& s : episode->steps()) {
+    if (bad_lane(s.ego())) {
+      return absl::InvalidArgumentError(absl::StrCat("trace '", path_, "': episode ", episode->episode(),
+                                                     " step ", s.step(), " is in lane ", s.ego().lane(),
+                                                     " of a ", lanes, "-lane road"));
+    }
     if (s.slots_size() != sim::kObsRows || s.attention_size() != heads * sim::kObsRows) {
       return absl::InvalidArgumentError(absl::StrCat(
           "trace '", path_, "': episode ", episode->episode(), " step ", s.step(), " has ",

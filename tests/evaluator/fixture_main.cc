@@ -4,6 +4,7 @@
 //
 //   evaluator_fixture --out F.pb --heads 2 [--seed 1] [--version 7] [--paper-sim]
 //                     [--duration-s 4] [--policy-gain 1] [--corrupt-spec]
+//   evaluator_fixture --free-ports
 #include <iostream>
 
 #include "CLI/CLI.hpp"
@@ -28,7 +29,19 @@ int main(int argc, char** argv) {
   app.add_option("--duration-s", duration_s, "episode length without --paper-sim")->capture_default_str();
   app.add_option("--policy-gain", policy_gain, "scale of the policy output layer")->capture_default_str();
   app.add_flag("--corrupt-spec", corrupt_spec, "write a model spec that does not validate");
+  bool free_ports = false;
+  app.add_flag("--free-ports", free_ports,
+               "print three free TCP ports on 127.0.0.1 (one per line) and write nothing");
+  app.get_option("--out")->required(false);
   CLI11_PARSE(app, argc, argv);
+  if (free_ports) {
+    for (int i = 0; i < 3; ++i) std::cout << t::FreePort() << "\n";
+    return 0;
+  }
+  if (out.empty()) {
+    std::cerr << "--out is required\n";
+    return 2;
+  }
 
   avdrl::proto::SimConfig sim = t::SmallSim(duration_s);
   if (paper_sim) {

@@ -113,6 +113,17 @@ TEST(TraceIo, WrongAttentionShapeIsRejected) {
   EXPECT_NE(back.status().message().find("step 1"), std::string::npos) << back.status();
 }
 
+TEST(TraceIo, LaneOutsideTheRoadIsRejected) {
+  Trace t = SampleTrace(1, 2);
+  t.episodes[1].mutable_steps(2)->mutable_ego()->set_lane(3);  // a 3-lane road has lanes 0..2
+  const std::string path = test::TempDir("lane") + "/trace.pb";
+  ASSERT_TRUE(WriteTrace(path, t).ok());
+  absl::StatusOr<Trace> back = ReadTrace(path);
+  EXPECT_EQ(back.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(back.status().message().find("episode 1 step 2 is in lane 3"), std::string::npos)
+      << back.status();
+}
+
 TEST(TraceIo, CsvExportHasOneRowPerStepAndTheDocumentedColumns) {
   const Trace t = SampleTrace(2, 2);
   const std::string dir = test::TempDir("csv");

@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# Pulls checkpoints from a live avdrl-learner on 127.0.0.1: the learner starts with a small run
+# config and no actors, SIGUSR1 makes it write checkpoint version 0, then avdrl-evaluator pulls it
+# by `@latest`, by version, and with --follow (which stops once the learner has nothing new).
+#   live_learner_test.sh AVDRL_LEARNER AVDRL_EVALUATOR EVALUATOR_FIXTURE
+set -euo pipefail
+LEARNER=$1
+EVAL=$2
+FIX=$3
+T=$(mktemp -d)
+LPID=""
+cleanup() {
+  if [ -n "$LPID" ] && kill -0 "$LPID" 2> /dev/null; then
+    kill -TERM "$LPID" 2> /dev/null || true
+    for _ in $(seq 50); do kill -0 "$LPID" 2> /dev/null || break; sleep 0.1; done
+    kill -KILL "$LPID" 2> /dev/null || true
+  fi
+  rm -rf "$T"
+}
+trap cleanup EXIT
+fail() { echo "FAIL: $*" >&2; [ -f "$T/learner.log" ] && tail -20 "$T/learner.log" >&2; exit 1; }
+export AVDRL_GNUPLOT=avdrl-no-such-gnuplot
+
+mapfile -t PORTS < <("$FIX" --free-ports)
+CONTROL="tcp://127.0.0.1:${PORTS[0]}"
+cat > "$T/run.pbtxt" <<CFG
+sim { lanes_count: 3 vehicles_count: 15 simulation_frequency_hz: 15 policy_frequency_hz: 5
+      duration_s: 4 offroad_terminal: true }
+model { architecture: ARCH_EGO_ATTENTION attention_heads: 2 feature_size: 16
+        embedding_hidden_size: 16 head_hidden_layers: 1 head_hidden_size: 16 }
+train { seed: 1 num_envs: 2 steps_per_env: 16 total_env_steps: 100000 }
+CFG
+"$LEARNER" --config "$T/run.pbtxt" --run-dir "$T/run" --control-bind "$CONTROL" \
+  --trajectory-bind "tcp://127.0.0.1:${PORTS[1]}" --weights-bind "tcp://127.0.0.1:${PORTS[2]}" \
+  > "$T/learner.log" 2>&1 &
+LPID=$!
+
+# Before any checkpoint the learner answers NOT_FOUND (or is still starting: deadline).
+for _ in $(seq 100); do grep -q "listening" "$T/learner.log" && break; sleep 0.1; done
+grep -q "listening" "$T/learner.log" || fail "the learner did not start"
+kill -USR1 "$LPID"
+ok=0
+for _ in $(seq 50); do
+  if "$EVAL" run --checkpoint "$CONTROL@latest" --timeout-s 2 --episodes 2 --quiet --no-trace \
+       --out "$T/latest" > "$T/latest.txt" 2> "$T/latest.err"; then
+    ok=1
+    break
+  fi
+  sleep 0.2
+done
+[ "$ok" -eq 1 ] || fail "no checkpoint from the live learner: $(cat "$T/latest.err")"
+grep -q "policy_version: 0" "$T/latest/run_info.pbtxt" || fail "run_info: $(cat "$T/latest/run_info.pbtxt")"
+grep -q "attention-2h@v0: 2 episodes" "$T/latest.txt" || fail "summary: $(cat "$T/latest.txt")"
+
+"$EVAL" run --checkpoint "$CONTROL@0" --timeout-s 5 --episodes 2 --quiet --out "$T/v0" > /dev/null 2>&1 \
+  || fail "pull of version 0"
+cmp -s "$T/latest/episodes.csv" "$T/v0/episodes.csv" || fail "@latest and @0 differ"
+
+set +e
+"$EVAL" run --checkpoint "$CONTROL@99" --timeout-s 5 --out "$T/x" --quiet > /dev/null 2> "$T/err.txt"
+rc=$?
+set -e
+[ "$rc" -eq 1 ] && grep -q "NOT_FOUND" "$T/err.txt" || fail "version 99: rc $rc, $(cat "$T/err.txt")"
+
+"$EVAL" run --follow "$CONTROL" --timeout-s 5 --poll-s 0.2 --idle-timeout-s 1 --episodes 2 --quiet \
+  --out "$T/follow" > /dev/null 2>&1 || fail "--follow"
+[ "$(wc -l < "$T/follow/curve.csv")" -eq 2 ] || fail "curve.csv: $(cat "$T/follow/curve.csv")"
+echo "evaluator_live_learner_test: all checks passed"
