@@ -474,24 +474,36 @@ void Learner::Assemble() {
     shares_.clear();
     batch_active_ = false;
   } else {
-    std::sort(pool_.begin(), pool_.end(), [](const auto& a, const auto& b) {
+    // The oldest chunks (arrival order) that make up one batch, ordered by (actor, sequence); the
+    // rest waits for the next update.
+    const int64_t target =
+        static_cast<int64_t>(config_.train().num_envs()) * config_.train().steps_per_env();
+    size_t take = 0;
+    int64_t steps_taken = 0;
+    while (take < pool_.size() && steps_taken < target) {
+      steps_taken += static_cast<int64_t>(pool_[take].num_steps()) * pool_[take].num_envs();
+      ++take;
+    }
+    std::vector<proto::TrajectoryChunk> used(std::make_move_iterator(pool_.begin()),
+                                             std::make_move_iterator(pool_.begin() + take));
+    pool_.erase(pool_.begin(), pool_.begin() + take);
+    pool_steps_ -= steps_taken;
+    std::sort(used.begin(), used.end(), [](const auto& a, const auto& b) {
       return a.actor_id() != b.actor_id() ? a.actor_id() < b.actor_id() : a.sequence() < b.sequence();
     });
     // Each chunk's env copies are columns of their own (GAE runs within a column).
     const int steps = config_.learner().chunk_steps();
     int envs = 0;
-    for (const auto& c : pool_) envs += c.num_envs();
+    for (const auto& c : used) envs += c.num_envs();
     batch_.Resize(steps, envs, imitation);
     int col = 0;
-    for (const auto& c : pool_) {
+    for (const auto& c : used) {
       Place(c, 0, col, imitation, &batch_);
       for (int e = 0; e < c.num_envs(); ++e) batch_.last_values[col + e] = c.last_values(e);
       col += c.num_envs();
       batch_lags_.push_back(version - c.policy_version());
       for (const auto& ep : c.episodes()) episodes_.push_back(ep);
     }
-    pool_.clear();
-    pool_steps_ = 0;
   }
 }
 
@@ -691,8 +703,18 @@ absl::Status Learner::Run() {
     {
       std::unique_lock<std::mutex> lock(state_.mu);
       state_.events_cv.wait_for(lock, kEventWait, [&] { return !state_.events.empty(); });
+      // Asynchronous mode holds at most one batch of chunks here; the rest stays queued, so
+      // the network thread's bounded queue (and the sockets behind it) push back on the actors.
+      const int64_t target =
+          static_cast<int64_t>(config_.train().num_envs()) * config_.train().steps_per_env();
+      int64_t pooled = pool_steps_;
       while (!state_.events.empty()) {
-        events.push_back(std::move(state_.events.front()));
+        LearnerEvent& next = state_.events.front();
+        if (!sync_ && next.kind == LearnerEvent::kChunk) {
+          if (pooled >= target) break;
+          pooled += static_cast<int64_t>(next.chunk.num_steps()) * next.chunk.num_envs();
+        }
+        events.push_back(std::move(next));
         state_.events.pop_front();
       }
     }
