@@ -10,10 +10,12 @@ avdrl_add_library(avdrl_causal
     pag.cc
     pag_format.cc
     pds_tree.cc
+    py_set.cc
     ts_icd.cc
   PUBLIC_DEPS
     Eigen3::Eigen
     absl::flat_hash_map
+    absl::inlined_vector
     absl::span
     absl::status
     absl::statusor
