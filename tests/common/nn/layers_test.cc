@@ -141,3 +141,46 @@ TEST(ActivationGradTest, ReluAndTanh) {
 
 }  // namespace
 }  // namespace avdrl::nn
+
+namespace avdrl::nn {
+namespace {
+
+// The two embedding MLPs of the ego-attention model at their real sizes (5 -> 64 -> 64, ReLU after
+// both layers): the ego one on B rows, the shared one on the 6 B other rows.
+TEST(MlpGradTest, EmbeddingMlps) {
+  for (int rows_per_sample : {1, 6}) {
+    sim::Rng rng(40 + rows_per_sample);
+    const int batch = 3 * rows_per_sample;
+    std::vector<Dense<double>> layers;
+    layers.emplace_back(5, 64, Activation::kRelu, 0, 320);
+    layers.emplace_back(64, 64, Activation::kRelu, 384, 4480);
+    const Mlp<double> mlp(layers);
+    const int64_t n = 4544;
+    std::vector<double> params = RandomVector<double>(n, &rng, 0.4);
+    const Mat x = RandomMatrix<double>(5, batch, &rng);
+    const Mat c = RandomMatrix<double>(64, batch, &rng);
+    MlpCache<double> cache;
+    mlp.Forward(params.data(), x, &cache);
+    std::vector<double> grad(n, 0.0);
+    Mat dx;
+    mlp.Backward(params.data(), x, c, &cache, grad.data(), &dx);
+    auto loss = [&](const std::vector<double>& p) {
+      MlpCache<double> cc;
+      mlp.Forward(p.data(), x, &cc);
+      return Weighted(cc.outputs.back(), c);
+    };
+    CheckGradient(rows_per_sample == 1 ? "ego embedding" : "others embedding", loss, params, grad,
+                  AllIndices(n));
+    std::vector<double> xv(x.data(), x.data() + x.size());
+    std::vector<double> dxv(dx.data(), dx.data() + dx.size());
+    auto loss_x = [&](const std::vector<double>& xs) {
+      MlpCache<double> cc;
+      mlp.Forward(params.data(), Eigen::Map<const Mat>(xs.data(), 5, batch), &cc);
+      return Weighted(cc.outputs.back(), c);
+    };
+    CheckGradient("embedding input", loss_x, xv, dxv, AllIndices(static_cast<int64_t>(xv.size())));
+  }
+}
+
+}  // namespace
+}  // namespace avdrl::nn

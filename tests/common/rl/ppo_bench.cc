@@ -12,6 +12,7 @@
 #include "common/nn/init.h"
 #include "common/nn/model_spec.h"
 #include "common/rl/collector.h"
+#include "common/rl/minibatch_gradient.h"
 #include "common/rl/ppo.h"
 #include "common/rl/vector_env.h"
 #include "common/sim/params.h"
@@ -82,6 +83,41 @@ void BM_PpoEpoch(benchmark::State& state) {
       benchmark::Counter::kIsRate);
   state.SetLabel(nn::DescribeArchitecture(r.spec));
 }
+
+// Training samples/s as the learner computes a minibatch's gradient (forward, loss, backward in
+// chunks of 64 samples, over 1 or 2 threads), without the optimiser step.
+void BM_MinibatchGradient(benchmark::State& state) {
+  const int heads = static_cast<int>(state.range(0));
+  const int minibatch = static_cast<int>(state.range(1));
+  const int threads = static_cast<int>(state.range(2));
+  const Rollout& r = GetRollout(heads);
+  MinibatchGradient gradient(&*r.net, threads);
+  std::vector<float> grad;
+  const float* obs = r.batch.observations.data();
+  for (auto _ : state) {
+    gradient.Compute(r.params.data(), obs, minibatch,
+                     [](int, int, int, const nn::PolicyOutputs<float>& out, nn::Matrix<float>* d_mean,
+                        nn::Matrix<float>* d_value, float*) {
+                       *d_mean = out.mean * 0.01f;
+                       *d_value = out.value * 0.01f;
+                     },
+                     &grad);
+    benchmark::DoNotOptimize(grad.data());
+  }
+  const double samples = static_cast<double>(state.iterations()) * minibatch;
+  state.SetItemsProcessed(static_cast<int64_t>(samples));
+  state.counters["GFLOPs"] = benchmark::Counter(
+      samples * static_cast<double>(nn::TrainFlopsPerSample(r.spec)) * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["peak_frac"] = benchmark::Counter(
+      samples * static_cast<double>(nn::TrainFlopsPerSample(r.spec)) * 1e-9 / kPeakGflops,
+      benchmark::Counter::kIsRate);
+  state.SetLabel(nn::DescribeArchitecture(r.spec));
+}
+
+BENCHMARK(BM_MinibatchGradient)
+    ->ArgNames({"heads", "minibatch", "threads"})
+    ->ArgsProduct({{0, 1, 2, 4}, {64, 256}, {1, 2}})
+    ->UseRealTime();
 
 BENCHMARK(BM_PpoEpoch)
     ->ArgNames({"heads", "minibatch", "threads"})
