@@ -98,7 +98,8 @@ absl::StatusOr<bool> CiTest::IsIndependent(int x, int y, absl::Span<const int> z
   if (auto it = cache_.find(key); it != cache_.end()) return Decide(it->second);
   Require(sorted_z.size() < tests_per_size_.size(), "conditioning set smaller than num_vars - 1");
 
-  absl::StatusOr<double> score = ComputeScore(x, y, sorted_z);
+  // The statistic sees z in query order, as the reference's (x, y) + zz sub-matrix does.
+  absl::StatusOr<double> score = ComputeScore(x, y, z);
   if (!score.ok()) return score.status();
   const bool independent = Decide(*score);
   cache_.emplace(std::move(key), *score);

@@ -55,7 +55,8 @@ class CiTest {
   const std::vector<CiRecord>& records() const { return records_; }
 
  protected:
-  // The test's score for (x, y | z); z is sorted ascending.
+  // The test's score for (x, y | z), with x, y and z in query order (the order matters only in the
+  // last bits of a floating-point statistic).
   virtual absl::StatusOr<double> ComputeScore(int x, int y, absl::Span<const int> z) = 0;
   // The decision for a score.
   virtual bool Decide(double score) const = 0;

@@ -3,59 +3,48 @@
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
+#include <utility>
 
 namespace avdrl::causal {
 namespace {
 
 // Sets both marks of u-v to tails when the edge exists (the reference's two-node
-// reset_orientations(Tail, {u, v})).
+// reset_orientations(Tail, {u, v}); the two writes touch different nodes' sets, so their order does
+// not matter).
 void MakeUndirected(int u, int v, Pag* pag) {
   if (u == v || !pag->Adjacent(u, v)) return;
   pag->SetMark(u, v, Mark::kTail);
   pag->SetMark(v, u, Mark::kTail);
 }
 
-// Nodes x != excluded ones with IsPossibleParent(parent, x), ascending.
-std::vector<int> PossibleChildren(const Pag& pag, int parent, std::initializer_list<int> excluded) {
-  std::vector<int> out;
-  for (int x = 0; x < pag.num_nodes(); ++x) {
-    bool skip = false;
-    for (int e : excluded) skip = skip || x == e;
-    if (!skip && pag.IsPossibleParent(parent, x)) out.push_back(x);
-  }
+// {x for x in pool if keep(x)}
+template <typename Keep>
+PySet Comprehension(const PySet& pool, Keep&& keep) {
+  PySet out;
+  pool.ForEach([&](int x) {
+    if (keep(x)) out.Add(x);
+  });
   return out;
 }
 
-std::vector<int> PossibleParents(const Pag& pag, int child, std::initializer_list<int> excluded) {
-  std::vector<int> out;
-  for (int x = 0; x < pag.num_nodes(); ++x) {
-    bool skip = false;
-    for (int e : excluded) skip = skip || x == e;
-    if (!skip && pag.IsPossibleParent(x, child)) out.push_back(x);
-  }
-  return out;
-}
-
-// The recursive search behind FindUncoveredPath. `pool` marks the nodes the path may still use; each
-// level removes its own four nodes from a copy, as the reference does (no visited set is shared
-// between sibling branches).
+// The recursion of find_uncovered_path with its shrinking pool of usable nodes.
 std::optional<std::vector<int>> UncoveredPathIn(const Pag& pag, int x, int y, int nx, int ny,
-                                                std::vector<char> pool,
+                                                const PySet& pool,
                                                 const EdgeCondition& condition) {
   if (nx == ny) return std::vector<int>{nx};
-  pool[x] = pool[y] = pool[nx] = pool[ny] = 0;
+  const PySet rest = pool.Without({x, y, nx, ny});
   if (condition(nx, ny) && !pag.Adjacent(nx, y) && !pag.Adjacent(x, ny)) {
     return std::vector<int>{nx, ny};
   }
-  std::vector<int> extensions;
-  for (int c : pag.Neighbors(nx)) {
-    if (pool[c] && condition(nx, c) && !pag.Adjacent(x, c)) extensions.push_back(c);
-  }
-  for (int c : extensions) {
-    std::optional<std::vector<int>> rest = UncoveredPathIn(pag, nx, y, c, ny, pool, condition);
-    if (rest.has_value()) {
+  // {c for c in find_adjacent_nodes(nx, rest) if condition(nx, c) and not connected(x, c)}
+  const PySet extensions = Comprehension(pag.AdjacentSet(nx).Intersection(rest), [&](int c) {
+    return condition(nx, c) && !pag.Adjacent(x, c);
+  });
+  for (int c : extensions.Elements()) {
+    std::optional<std::vector<int>> tail = UncoveredPathIn(pag, nx, y, c, ny, rest, condition);
+    if (tail.has_value()) {
       std::vector<int> path{nx};
-      path.insert(path.end(), rest->begin(), rest->end());
+      path.insert(path.end(), tail->begin(), tail->end());
       return path;
     }
   }
@@ -86,7 +75,16 @@ bool IsPossibleCollider(const Pag& pag, int x, int middle, int y) {
          (pag.MarkAt(x, middle) == Mark::kArrow && pag.MarkAt(y, middle) == Mark::kArrow);
 }
 
+PySet PossibleChildrenIn(const Pag& pag, int parent, const PySet& pool) {
+  return Comprehension(pool, [&](int v) { return pag.IsPossibleParent(parent, v); });
+}
+
+PySet PossibleParentsIn(const Pag& pag, int child, const PySet& pool) {
+  return Comprehension(pool, [&](int v) { return pag.IsPossibleParent(v, child); });
+}
+
 std::vector<bool> PossibleAncestors(const Pag& pag, int target) {
+  // A yes/no question for each node, so any complete search gives the reference's answers.
   const int n = pag.num_nodes();
   std::vector<bool> ancestor(n, false);
   std::deque<int> queue{target};
@@ -107,41 +105,34 @@ std::optional<std::vector<int>> FindUncoveredPath(const Pag& pag, int x, int y, 
                                                   const EdgeCondition& condition) {
   if (nx == ny) return std::vector<int>{nx};
   const EdgeCondition adjacency = [&pag](int a, int b) { return pag.Adjacent(a, b); };
-  std::vector<char> pool(pag.num_nodes(), 1);
-  return UncoveredPathIn(pag, x, y, nx, ny, std::move(pool), condition ? condition : adjacency);
+  return UncoveredPathIn(pag, x, y, nx, ny, pag.nodes_set(), condition ? condition : adjacency);
 }
 
 int FindDiscriminatingPathStart(const Pag& pag, int a, int b, int c) {
-  const int n = pag.num_nodes();
-  std::vector<char> visited(n, 0);
-  visited[a] = visited[b] = visited[c] = 1;
-  std::vector<int> frontier{a};
+  const PySet pool = pag.nodes_set().Without({a, b, c});
+  PySet frontier = PySet::Of({a});
+  PySet visited = PySet::Of({a, b, c});
   while (!frontier.empty()) {
-    std::vector<char> in_next(n, 0);
-    for (int current : frontier) {
-      for (int d : pag.NodesWithMarkAt(current, Mark::kArrow)) {
-        if (d == a || d == b || d == c) continue;
+    PySet next;
+    for (int current : frontier.Elements()) {
+      // (_graph[current][Directed] - {b, c}) & pool
+      const PySet d_nodes = pag.MarkSet(current, Mark::kArrow).Without({b, c}).Intersection(pool);
+      for (int d : d_nodes.Elements()) {
         if (!pag.Adjacent(d, c)) return d;
-        if (!visited[d] && pag.IsParent(d, c) && pag.MarkAt(current, d) == Mark::kArrow) {
-          in_next[d] = 1;
+        if (!visited.Contains(d) && pag.IsParent(d, c) && pag.MarkAt(current, d) == Mark::kArrow) {
+          next.Add(d);
         }
       }
     }
-    frontier.clear();
-    for (int v = 0; v < n; ++v) {
-      if (in_next[v]) {
-        visited[v] = 1;
-        frontier.push_back(v);
-      }
-    }
+    visited.Update(next);
+    frontier = std::move(next);
   }
   return -1;
 }
 
 void OrientVStructures(const SeparationSets& sepsets, Pag* pag) {
-  const int n = pag->num_nodes();
-  for (int z = 0; z < n; ++z) {
-    const std::vector<int> neighbors = pag->Neighbors(z);
+  for (int z : pag->nodes_set().Elements()) {
+    const std::vector<int> neighbors = pag->AdjacentSet(z).Elements();
     for (size_t i = 0; i < neighbors.size(); ++i) {
       for (size_t j = i + 1; j < neighbors.size(); ++j) {
         const int x = neighbors[i];
@@ -157,9 +148,10 @@ void OrientVStructures(const SeparationSets& sepsets, Pag* pag) {
 // R1: a *-> b o-* c, a and c not adjacent => b --> c.
 bool OrientRule1(Pag* pag) {
   bool modified = false;
-  for (int b = 0; b < pag->num_nodes(); ++b) {
-    const std::vector<int> a_nodes = pag->NodesWithMarkAt(b, Mark::kArrow);
-    const std::vector<int> c_nodes = pag->NodesWithMarkAt(b, Mark::kCircle);
+  for (int b : pag->nodes_set().Elements()) {
+    // The writes below never touch b's arrowhead set, so a snapshot iterates as the live set does.
+    const std::vector<int> a_nodes = pag->MarkSet(b, Mark::kArrow).Elements();
+    const std::vector<int> c_nodes = pag->MarkSet(b, Mark::kCircle).Copy().Elements();
     for (int a : a_nodes) {
       for (int c : c_nodes) {
         if (pag->Adjacent(a, c)) continue;
@@ -175,10 +167,11 @@ bool OrientRule1(Pag* pag) {
 // R2: a *-o c and (a *-> b --> c or a --> b *-> c) => arrowhead at c on a-c.
 bool OrientRule2(Pag* pag) {
   bool modified = false;
-  const int n = pag->num_nodes();
-  for (int b = 0; b < n; ++b) {
-    const std::vector<int> a_nodes = pag->NodesWithMarkAt(b, Mark::kArrow);
-    for (int c : pag->NodesWithMarkAt(b, Mark::kTail)) {
+  const std::vector<int> nodes = pag->nodes_set().Elements();
+  for (int b : nodes) {
+    // Only the sets of c != b change below.
+    const std::vector<int> a_nodes = pag->MarkSet(b, Mark::kArrow).Elements();
+    for (int c : pag->MarkSet(b, Mark::kTail).Elements()) {
       if (pag->MarkAt(b, c) != Mark::kArrow) continue;
       for (int a : a_nodes) {
         if (pag->MarkAt(a, c) == Mark::kCircle) {
@@ -188,10 +181,10 @@ bool OrientRule2(Pag* pag) {
       }
     }
   }
-  for (int c = 0; c < n; ++c) {
-    const std::vector<int> b_nodes = pag->NodesWithMarkAt(c, Mark::kArrow);
+  for (int c : nodes) {
+    const std::vector<int> b_nodes = pag->MarkSet(c, Mark::kArrow).Copy().Elements();
     for (int b : b_nodes) {
-      for (int a : pag->NodesWithMarkAt(b, Mark::kArrow)) {
+      for (int a : pag->MarkSet(b, Mark::kArrow).Elements()) {
         if (pag->MarkAt(b, a) != Mark::kTail) continue;
         if (pag->MarkAt(a, c) == Mark::kCircle) {
           pag->SetMark(a, c, Mark::kArrow);
@@ -206,17 +199,12 @@ bool OrientRule2(Pag* pag) {
 // R3: a *-> b <-* c, a and c not adjacent, a *-o d o-* c, d *-o b => d *-> b.
 bool OrientRule3(Pag* pag) {
   bool modified = false;
-  const int n = pag->num_nodes();
-  for (int b = 0; b < n; ++b) {
-    const std::vector<int> d_nodes = pag->NodesWithMarkAt(b, Mark::kCircle);
+  for (int b : pag->nodes_set().Elements()) {
+    const std::vector<int> d_nodes = pag->MarkSet(b, Mark::kCircle).Copy().Elements();
     for (int d : d_nodes) {
       // Recomputed for every d: arrowheads put at b for earlier d's count here.
-      std::vector<int> ac_nodes;
-      for (int v = 0; v < n; ++v) {
-        if (pag->MarkAt(v, b) == Mark::kArrow && pag->MarkAt(v, d) == Mark::kCircle) {
-          ac_nodes.push_back(v);
-        }
-      }
+      const std::vector<int> ac_nodes =
+          pag->MarkSet(b, Mark::kArrow).Intersection(pag->MarkSet(d, Mark::kCircle)).Elements();
       for (size_t i = 0; i < ac_nodes.size(); ++i) {
         for (size_t j = i + 1; j < ac_nodes.size(); ++j) {
           if (pag->Adjacent(ac_nodes[i], ac_nodes[j])) continue;
@@ -234,15 +222,15 @@ bool OrientRule3(Pag* pag) {
 // in the reference.
 bool OrientRule4(const SeparationSets& sepsets, Pag* pag) {
   bool modified = false;
-  const int n = pag->num_nodes();
-  for (int b = 0; b < n; ++b) {
-    const std::vector<int> c_nodes = pag->NodesWithMarkAt(b, Mark::kCircle);
+  for (int b : pag->nodes_set().Elements()) {
+    const std::vector<int> c_nodes = pag->MarkSet(b, Mark::kCircle).Copy().Elements();
     for (int c : c_nodes) {
-      std::vector<int> parents_of_c;
-      for (int a = 0; a < n; ++a) {
-        if (pag->IsParent(a, c)) parents_of_c.push_back(a);
-      }
-      for (int a : parents_of_c) {
+      // find_parents(c): {p in _graph[c][Directed] with a tail at p}, built by adds.
+      PySet parents_of_c;
+      pag->MarkSet(c, Mark::kArrow).ForEach([&](int p) {
+        if (pag->MarkAt(c, p) == Mark::kTail) parents_of_c.Add(p);
+      });
+      for (int a : parents_of_c.Elements()) {
         if (pag->MarkAt(b, a) != Mark::kArrow) continue;
         const int d = FindDiscriminatingPathStart(*pag, a, b, c);
         if (d < 0) continue;
@@ -266,10 +254,10 @@ bool OrientRule4(const SeparationSets& sepsets, Pag* pag) {
 // to a => a --- b and every edge of the path ---.
 bool OrientRule5(Pag* pag) {
   bool modified = false;
-  const int n = pag->num_nodes();
+  const std::vector<int> nodes = pag->nodes_set().Elements();
   std::vector<std::pair<int, int>> circle_edges;
-  for (int a = 0; a < n; ++a) {
-    for (int b = 0; b < n; ++b) {
+  for (int a : nodes) {
+    for (int b : nodes) {
       if (pag->IsEdge(a, b, Mark::kCircle, Mark::kCircle)) circle_edges.emplace_back(a, b);
     }
   }
@@ -277,17 +265,13 @@ bool OrientRule5(Pag* pag) {
     return pag->IsEdge(u, v, Mark::kCircle, Mark::kCircle);
   };
   for (const auto& [a, b] : circle_edges) {
-    std::vector<int> a_neighbors;
-    std::vector<int> b_neighbors;
-    for (int v = 0; v < n; ++v) {
-      if (v == a || v == b) continue;
-      if (pag->IsEdge(a, v, Mark::kCircle, Mark::kCircle) && !pag->Adjacent(b, v)) {
-        a_neighbors.push_back(v);
-      }
-      if (pag->IsEdge(b, v, Mark::kCircle, Mark::kCircle) && !pag->Adjacent(a, v)) {
-        b_neighbors.push_back(v);
-      }
-    }
+    const PySet others = pag->nodes_set().Without({a, b});
+    const std::vector<int> a_neighbors = Comprehension(others, [&](int v) {
+      return pag->IsEdge(a, v, Mark::kCircle, Mark::kCircle) && !pag->Adjacent(b, v);
+    }).Elements();
+    const std::vector<int> b_neighbors = Comprehension(others, [&](int v) {
+      return pag->IsEdge(b, v, Mark::kCircle, Mark::kCircle) && !pag->Adjacent(a, v);
+    }).Elements();
     for (int x : a_neighbors) {
       for (int y : b_neighbors) {
         const std::optional<std::vector<int>> path = FindUncoveredPath(*pag, a, b, x, y, circle_circle);
@@ -304,18 +288,18 @@ bool OrientRule5(Pag* pag) {
   return modified;
 }
 
-// R6: a --- b o-* c => b --* c.
+// R6: a --- b o-* c => b --* c (written once per such a, as in the reference).
 bool OrientRule6(Pag* pag) {
   bool modified = false;
-  for (int b = 0; b < pag->num_nodes(); ++b) {
-    bool has_undirected = false;
-    for (int a : pag->NodesWithMarkAt(b, Mark::kTail)) {
-      has_undirected = has_undirected || pag->MarkAt(b, a) == Mark::kTail;
-    }
-    if (!has_undirected) continue;
-    for (int c : pag->NodesWithMarkAt(b, Mark::kCircle)) {
-      pag->SetMark(c, b, Mark::kTail);
-      modified = true;
+  for (int b : pag->nodes_set().Elements()) {
+    const PySet a_nodes = Comprehension(pag->MarkSet(b, Mark::kTail),
+                                        [&](int a) { return pag->MarkAt(b, a) == Mark::kTail; });
+    const std::vector<int> c_nodes = pag->MarkSet(b, Mark::kCircle).Copy().Elements();
+    for (int i = 0; i < a_nodes.size(); ++i) {
+      for (int c : c_nodes) {
+        pag->SetMark(c, b, Mark::kTail);
+        modified = true;
+      }
     }
   }
   return modified;
@@ -324,12 +308,12 @@ bool OrientRule6(Pag* pag) {
 // R7: a --o b o-* c, a and c not adjacent => b --* c.
 bool OrientRule7(Pag* pag) {
   bool modified = false;
-  for (int b = 0; b < pag->num_nodes(); ++b) {
-    const std::vector<int> c_nodes = pag->NodesWithMarkAt(b, Mark::kCircle);
-    std::vector<int> a_nodes;
-    for (int a : c_nodes) {
-      if (pag->MarkAt(b, a) == Mark::kTail) a_nodes.push_back(a);
-    }
+  for (int b : pag->nodes_set().Elements()) {
+    const std::vector<int> a_nodes =
+        Comprehension(pag->MarkSet(b, Mark::kCircle), [&](int a) {
+          return pag->MarkAt(b, a) == Mark::kTail;
+        }).Elements();
+    const std::vector<int> c_nodes = pag->MarkSet(b, Mark::kCircle).Copy().Elements();
     for (int a : a_nodes) {
       for (int c : c_nodes) {
         if (a == c || pag->Adjacent(a, c)) continue;
@@ -344,17 +328,15 @@ bool OrientRule7(Pag* pag) {
 // R8: (a --> b or a --o b), b --> c, a o-> c => a --> c.
 bool OrientRule8(Pag* pag) {
   bool modified = false;
-  const int n = pag->num_nodes();
-  for (int b = 0; b < n; ++b) {
-    std::vector<int> a_nodes;
-    std::vector<int> c_nodes;
-    for (int v = 0; v < n; ++v) {
-      const Mark at_b = pag->MarkAt(v, b);
-      if ((at_b == Mark::kArrow || at_b == Mark::kCircle) && pag->MarkAt(b, v) == Mark::kTail) {
-        a_nodes.push_back(v);
-      }
-      if (at_b == Mark::kTail && pag->MarkAt(b, v) == Mark::kArrow) c_nodes.push_back(v);
-    }
+  for (int b : pag->nodes_set().Elements()) {
+    const std::vector<int> a_nodes =
+        Comprehension(pag->MarkSet(b, Mark::kArrow).Union(pag->MarkSet(b, Mark::kCircle)),
+                      [&](int a) { return pag->MarkAt(b, a) == Mark::kTail; })
+            .Elements();
+    const std::vector<int> c_nodes =
+        Comprehension(pag->MarkSet(b, Mark::kTail), [&](int c) {
+          return pag->MarkAt(b, c) == Mark::kArrow;
+        }).Elements();
     for (int a : a_nodes) {
       for (int c : c_nodes) {
         if (pag->IsEdge(a, c, Mark::kCircle, Mark::kArrow)) {
@@ -370,17 +352,20 @@ bool OrientRule8(Pag* pag) {
 // R9: a o-> c with an uncovered possibly directed path <a, b, ..., d, c>, b and c not adjacent =>
 // a --> c. Returns after the first orientation; the fixpoint loop calls it again.
 bool OrientRule9(Pag* pag) {
-  const int n = pag->num_nodes();
   const EdgeCondition possible_parent = [pag](int u, int v) { return pag->IsPossibleParent(u, v); };
-  for (int a = 0; a < n; ++a) {
-    std::vector<int> c_nodes;
-    for (int c = 0; c < n; ++c) {
-      if (pag->IsEdge(a, c, Mark::kCircle, Mark::kArrow)) c_nodes.push_back(c);
-    }
+  for (int a : pag->nodes_set().Elements()) {
+    const std::vector<int> c_nodes = Comprehension(pag->MarkSet(a, Mark::kCircle), [&](int c) {
+                                       return pag->MarkAt(a, c) == Mark::kArrow;
+                                     }).Elements();
     for (int c : c_nodes) {
-      for (int b : PossibleChildren(*pag, a, {c, a})) {
-        if (pag->Adjacent(b, c)) continue;
-        for (int d : PossibleParents(*pag, c, {a, b, c})) {
+      const std::vector<int> b_nodes =
+          Comprehension(PossibleChildrenIn(*pag, a, pag->nodes_set().Without({c, a})),
+                        [&](int b) { return !pag->Adjacent(b, c); })
+              .Elements();
+      for (int b : b_nodes) {
+        const std::vector<int> d_nodes =
+            PossibleParentsIn(*pag, c, pag->nodes_set().Without({a, b, c})).Elements();
+        for (int d : d_nodes) {
           if (FindUncoveredPath(*pag, a, c, b, d, possible_parent).has_value()) {
             pag->SetMark(c, a, Mark::kTail);
             return true;
@@ -393,18 +378,19 @@ bool OrientRule9(Pag* pag) {
 }
 
 bool OrientRule10(Pag* pag) {
-  const int n = pag->num_nodes();
-  for (int c = 0; c < n; ++c) {
-    std::vector<int> a_nodes;
-    std::vector<int> bd_nodes;
-    for (int v = 0; v < n; ++v) {
-      if (v == c) continue;
-      if (pag->IsEdge(v, c, Mark::kCircle, Mark::kArrow)) a_nodes.push_back(v);
-      if (pag->IsEdge(v, c, Mark::kTail, Mark::kArrow)) bd_nodes.push_back(v);
-    }
-    if (a_nodes.empty() || bd_nodes.size() < 2) continue;
+  for (int c : pag->nodes_set().Elements()) {
+    const PySet others = pag->nodes_set().Without({c});
+    const std::vector<int> a_nodes = Comprehension(others, [&](int v) {
+                                       return pag->IsEdge(v, c, Mark::kCircle, Mark::kArrow);
+                                     }).Elements();
+    if (a_nodes.empty()) continue;
+    const std::vector<int> bd_nodes = Comprehension(others, [&](int v) {
+                                        return pag->IsEdge(v, c, Mark::kTail, Mark::kArrow);
+                                      }).Elements();
+    if (bd_nodes.size() < 2) continue;
     for (int a : a_nodes) {
-      const std::vector<int> children = PossibleChildren(*pag, a, {a, c});
+      const std::vector<int> children =
+          PossibleChildrenIn(*pag, a, pag->nodes_set().Without({a, c})).Elements();
       if (children.size() < 2) continue;
       for (size_t i = 0; i < bd_nodes.size(); ++i) {
         for (size_t j = i + 1; j < bd_nodes.size(); ++j) {

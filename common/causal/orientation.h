@@ -1,9 +1,12 @@
 // Orientation rules for PAGs (Zhang 2008's R0-R10), as IntelLabs/causality-lab implements them.
 //
-// Every rule scans nodes in ascending order and edits marks in place, so later steps of the same scan
-// see earlier edits; where the reference takes a snapshot of a neighbour set before a loop, so do we.
-// That order reproduces causality-lab exactly on graphs with at most 8 nodes (where Python's set
-// iteration is ascending); on larger graphs it is our fixed, documented choice (docs/causal.md).
+// Every rule visits nodes in the order causality-lab does: the node set (ascending) for the outer
+// loops, and for everything drawn from a Python set (a node's mark sets, their copies, unions,
+// intersections, differences and comprehensions) that set's iteration order, reproduced with
+// PySet from the Pag's mark sets (pag.h). Marks are edited in place, so later steps of the same
+// scan see earlier edits; where the reference takes a snapshot of a set before a loop, so do we, and
+// every mark the reference writes is written, in the same order, even when it does not change (a
+// write moves the node within a mark set, which later iterations see).
 //
 // Each rule returns true when it wrote a mark (even if the write did not change the mark), which is
 // what the fixpoint loop of MaximallyOrient uses, as in the reference.
@@ -51,14 +54,21 @@ using EdgeCondition = std::function<bool(int, int)>;
 
 // causality-lab's uncovered-path search: a path x, nx, ..., ny, y whose consecutive triples are
 // unshielded and whose consecutive inner pairs satisfy `condition` (adjacency when empty). Returns the
-// inner nodes nx..ny, or nullopt. When nx == ny it returns {nx} without any check (the reference's
-// special case); the edges x-nx and ny-y are never checked.
+// inner nodes nx..ny of the first path of its depth-first search (extensions in Python's set order),
+// or nullopt. When nx == ny it returns {nx} without any check (the reference's special case); the
+// edges x-nx and ny-y are never checked.
 std::optional<std::vector<int>> FindUncoveredPath(const Pag& pag, int x, int y, int nx, int ny,
                                                   const EdgeCondition& condition = {});
 
 // The start D of a discriminating path <D, ..., A, B, C> for B, searched breadth-first from A
 // through nodes that are bidirected to the previous one and parents of C; -1 when there is none.
+// The first start found in the reference's set order is returned (there may be several).
 int FindDiscriminatingPathStart(const Pag& pag, int a, int b, int c);
+
+// The reference's possible children of `parent` among `pool` (a set comprehension over `pool`), and
+// its possible parents of `child`.
+PySet PossibleChildrenIn(const Pag& pag, int parent, const PySet& pool);
+PySet PossibleParentsIn(const Pag& pag, int child, const PySet& pool);
 
 // is_possible_ancestor[z] for every node z: there is a path z = u0, ..., uk = target (k >= 1) where
 // each u(m) is a possible parent of u(m+1). The entry of the target itself is false.

@@ -22,6 +22,8 @@ void Require(bool condition, const char* what) {
 Pag::Pag(int num_nodes) : n_(num_nodes) {
   Require(num_nodes >= 0, "num_nodes >= 0");
   marks_.assign(static_cast<size_t>(n_) * n_, Mark::kNone);
+  for (int v = 0; v < n_; ++v) nodes_set_.Add(v);
+  mark_sets_.resize(static_cast<size_t>(n_) * 3);
 }
 
 Pag Pag::Complete(int num_nodes, Mark mark) {
@@ -32,6 +34,8 @@ Pag Pag::Complete(int num_nodes, Mark mark) {
       if (u != v) pag.marks_[pag.Index(u, v)] = mark;
     }
   }
+  pag.nodes_set_.ForEach(
+      [&](int v) { pag.MutableMarkSet(v, mark) = pag.nodes_set_.Without({v}); });
   return pag;
 }
 
@@ -58,6 +62,7 @@ absl::StatusOr<Pag> Pag::FromAdjacencyMatrix(const Eigen::MatrixXi& matrix) {
                                                        " and ", j));
       }
       pag.marks_[pag.Index(i, j)] = static_cast<Mark>(code);
+      if (code != 0) pag.MutableMarkSet(j, static_cast<Mark>(code)).Add(i);
     }
   }
   return pag;
@@ -68,9 +73,19 @@ void Pag::AddEdge(int u, int v, Mark at_u, Mark at_v) {
   Require(at_u != Mark::kNone && at_v != Mark::kNone, "AddEdge marks are not kNone");
   marks_[Index(v, u)] = at_u;
   marks_[Index(u, v)] = at_v;
+  MutableMarkSet(u, at_u).Add(v);
+  MutableMarkSet(v, at_v).Add(u);
+}
+
+void Pag::DiscardFromMarkSets(int v, int u) {
+  // u is in at most one of v's sets; a discard from the others changes nothing.
+  const Mark m = marks_[Index(u, v)];
+  if (m != Mark::kNone) MutableMarkSet(v, m).Discard(u);
 }
 
 void Pag::RemoveEdge(int u, int v) {
+  DiscardFromMarkSets(u, v);
+  DiscardFromMarkSets(v, u);
   marks_[Index(u, v)] = Mark::kNone;
   marks_[Index(v, u)] = Mark::kNone;
 }
@@ -78,14 +93,26 @@ void Pag::RemoveEdge(int u, int v) {
 void Pag::SetMark(int u, int v, Mark at_v) {
   Require(Adjacent(u, v), "SetMark on an existing edge");
   Require(at_v != Mark::kNone, "SetMark mark is not kNone");
+  DiscardFromMarkSets(v, u);
   marks_[Index(u, v)] = at_v;
+  MutableMarkSet(v, at_v).Add(u);
 }
 
 void Pag::ResetMarks(Mark mark) {
   Require(mark != Mark::kNone, "ResetMarks mark is not kNone");
-  for (Mark& m : marks_) {
-    if (m != Mark::kNone) m = mark;
+  for (int x = 0; x < n_; ++x) {
+    for (int y = x + 1; y < n_; ++y) {
+      if (!Adjacent(x, y)) continue;
+      SetMark(x, y, mark);
+      SetMark(y, x, mark);
+    }
   }
+}
+
+PySet Pag::AdjacentSet(int v) const {
+  PySet out;
+  for (Mark m : kReferenceMarkOrder) out.Update(MarkSet(v, m));
+  return out;
 }
 
 std::vector<int> Pag::Neighbors(int v) const {

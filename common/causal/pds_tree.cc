@@ -44,7 +44,6 @@ PdsTree::PdsTree(const Pag& pag, int root, int max_depth)
     for (int v = 0; v < n; ++v) skeleton[u * n + v] = pag.Adjacent(u, v) ? 1 : 0;
   }
   auto remove = [&](int u, int v) { skeleton[u * n + v] = skeleton[v * n + u] = 0; };
-  std::vector<char> member(n, 0);
 
   struct Item {
     int previous;  // graph node before `tree_node` on the path
@@ -58,7 +57,6 @@ PdsTree::PdsTree(const Pag& pag, int root, int max_depth)
     const int index = static_cast<int>(nodes_.size()) - 1;
     nodes_[0].children.push_back(index);
     queue.push_back({root, index});
-    member[v] = 1;
   }
   for (int v = 0; v < n; ++v) {
     if (skeleton[root * n + v]) remove(root, v);
@@ -80,13 +78,13 @@ PdsTree::PdsTree(const Pag& pag, int root, int max_depth)
       const int index = static_cast<int>(nodes_.size()) - 1;
       nodes_[item.tree_node].children.push_back(index);
       queue.push_back({v, index});
-      member[w] = 1;
     }
   }
-  member[root] = 0;
-  for (int v = 0; v < n; ++v) {
-    if (member[v]) members_.push_back(v);
-  }
+  // set(pds_nodes) - root: the tree's nodes in the order they were added, as a Python set.
+  PySet members;
+  for (size_t i = 1; i < nodes_.size(); ++i) members.Add(nodes_[i].origin);
+  members.Discard(root);
+  members_ = members.Elements();
   for (size_t i = 1; i < nodes_.size(); ++i) {
     int& d = min_depth_[nodes_[i].origin];
     if (d < 0 || nodes_[i].depth < d) d = nodes_[i].depth;
@@ -178,8 +176,9 @@ std::vector<CandidateSet> IcdSepCandidates(const Pag& pag, int x, int y, int r) 
     allowed[v] = v != x && v != y && (ancestor_of_x[v] || ancestor_of_y[v]);
   }
   for (const PdsTree* tree : {&tree_x, &tree_y}) {
-    for (PdsTree::Subset& subset : tree->LegalSubsets(r, allowed)) {
-      out.push_back({std::move(subset.nodes), subset.distance_sum});
+    for (const PdsTree::Subset& subset : tree->LegalSubsets(r, allowed)) {
+      // The reference keeps set(combination) and tests tuple() of it: that set's order.
+      out.push_back({PySet::FromSequence(subset.nodes).Elements(), subset.distance_sum});
     }
   }
   std::stable_sort(out.begin(), out.end(), [](const CandidateSet& a, const CandidateSet& b) {
@@ -189,15 +188,16 @@ std::vector<CandidateSet> IcdSepCandidates(const Pag& pag, int x, int y, int r) 
 }
 
 std::vector<int> FirstOrderCandidates(const Pag& pag, int x, int y) {
+  // find_adjacent_nodes(x) - {y}, then find_adjacent_nodes(y) - {x}, first occurrences.
   std::vector<int> out;
   std::vector<char> seen(pag.num_nodes(), 0);
   for (int end : {x, y}) {
     const int other = end == x ? y : x;
-    for (int z : pag.Neighbors(end)) {
-      if (z == other || seen[z]) continue;
+    pag.AdjacentSet(end).Without({other}).ForEach([&](int z) {
+      if (seen[z]) return;
       seen[z] = 1;
       out.push_back(z);
-    }
+    });
   }
   return out;
 }

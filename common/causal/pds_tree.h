@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "common/causal/pag.h"
+#include "common/causal/py_set.h"
 
 namespace avdrl::causal {
 
@@ -21,7 +22,8 @@ class PdsTree {
   // REQUIRES: 0 <= root < pag.num_nodes(), max_depth >= 1.
   PdsTree(const Pag& pag, int root, int max_depth);
 
-  // The graph nodes in the tree other than the root, ascending.
+  // The graph nodes in the tree other than the root, in the reference's order: the Python set
+  // built from the nodes in the order the breadth-first search added them.
   const std::vector<int>& members() const { return members_; }
 
   // The smallest depth at which `node` occurs (root = 0), or -1 when it does not occur.
@@ -32,11 +34,12 @@ class PdsTree {
   bool IsLegalConditioningSet(const std::vector<int>& subset) const;
 
   struct Subset {
-    std::vector<int> nodes;  // ascending
+    std::vector<int> nodes;  // in members() order
     int distance_sum;        // sum of MinimalDepth over nodes
   };
 
-  // Every legal `size`-combination of members(), in lexicographic order.
+  // Every legal `size`-combination of members(), in lexicographic order of positions in members()
+  // (itertools.combinations).
   std::vector<Subset> LegalSubsets(int size) const;
 
   // The same restricted to members with allowed[node] true (the order of the survivors is the
@@ -64,7 +67,7 @@ class PdsTree {
 
 // A candidate conditioning set for one edge and its sum of minimal PDS-tree depths.
 struct CandidateSet {
-  std::vector<int> nodes;  // ascending
+  std::vector<int> nodes;  // in the order the reference passes them to the CI test
   int distance_sum;
 };
 
@@ -75,7 +78,7 @@ struct CandidateSet {
 std::vector<CandidateSet> IcdSepCandidates(const Pag& pag, int x, int y, int r);
 
 // The r = 1 candidates: the neighbours of x other than y, then those of y other than x, each kept at
-// its first occurrence (no possible-ancestor filter, as in the reference).
+// its first occurrence (no possible-ancestor filter, as in the reference), in Python's set order.
 std::vector<int> FirstOrderCandidates(const Pag& pag, int x, int y);
 
 }  // namespace avdrl::causal

@@ -14,20 +14,24 @@ TsIcdLearner::TsIcdLearner(int num_vars, int window, CiTest* ci, TsIcdOptions op
       ci_(ci),
       d_(num_vars),
       window_(window),
-      pag_(Pag::Complete(num_vars * window, Mark::kCircle)),
-      fixed_(0),
+      pag_(num_vars * window),
+      fixed_(Pag::Complete(num_vars * window, Mark::kCircle)),
       sepsets_(num_vars * window) {
   if (ci == nullptr || num_vars < 1 || window < 2 || num_vars * window > ci->num_vars()) {
     std::fprintf(stderr, "TsIcdLearner: bad num_vars %d, window %d or CI test\n", num_vars, window);
     std::abort();
   }
   const int n = d_ * window_;
+  // The reference's initial_pag: complete o-o, then past o-> future.
   for (int u = 0; u < n; ++u) {
     for (int v = 0; v < n; ++v) {
-      if (u != v && Lag(u) > Lag(v)) pag_.SetMark(u, v, Mark::kArrow);  // past o-> future
+      if (u != v && Lag(u) > Lag(v)) fixed_.SetMark(u, v, Mark::kArrow);
     }
   }
-  fixed_ = pag_;
+  // Its learner graph is emptied and the initial edges are added pair by pair (i < j in order).
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) pag_.AddEdge(i, j, fixed_.MarkAt(j, i), fixed_.MarkAt(i, j));
+  }
   for (int p = 0; p < d_; ++p) {
     for (int q = d_; q < n; ++q) cross_lag_pairs_.emplace_back(p, q);
   }
@@ -59,9 +63,11 @@ absl::StatusOr<bool> TsIcdLearner::TestAndRemove(int p, int q, const std::vector
 
 void TsIcdLearner::SetFixedMarks() {
   const int n = pag_.num_nodes();
-  for (int u = 0; u < n; ++u) {
-    for (int v = 0; v < n; ++v) {
-      if (u != v && pag_.Adjacent(u, v)) pag_.SetMark(u, v, fixed_.MarkAt(u, v));
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      if (!pag_.Adjacent(i, j)) continue;
+      pag_.SetMark(i, j, fixed_.MarkAt(i, j));
+      pag_.SetMark(j, i, fixed_.MarkAt(j, i));
     }
   }
 }

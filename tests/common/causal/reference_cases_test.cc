@@ -5,7 +5,9 @@
 //
 // The cases were produced by running causality-lab (commit 812235d, with the half-edge fix of
 // spec section 5.6 in TS-ICD) on Python 3.11; see data/README.md.
+#include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -20,12 +22,6 @@
 
 namespace avdrl::causal {
 namespace {
-
-std::string CasesPath() {
-  // A larger local set can be checked with AVDRL_CAUSAL_REFERENCE_CASES=/path/to/cases.txt.
-  if (const char* env = std::getenv("AVDRL_CAUSAL_REFERENCE_CASES")) return env;
-  return testing::TestDataPath("reference_cases.txt");
-}
 
 std::vector<std::string> NumberNames(int n) {
   std::vector<std::string> names;
@@ -70,21 +66,34 @@ absl::StatusOr<Outcome> RunCase(const testing::ReferenceCase& c) {
     if (!r.ok()) return r.status();
     return Outcome{r->pag.AdjacencyMatrix(), ci->tests_per_size()};
   }
+  if (c.kind == "tsicd_corr") {
+    ci = std::make_unique<PartialCorrelationTest>(c.matrix, c.n, c.alpha);
+    absl::StatusOr<IcdResult> r = RunTsIcd(c.vars, c.window, ci.get());
+    if (!r.ok()) return r.status();
+    return Outcome{r->pag.AdjacencyMatrix(), ci->tests_per_size()};
+  }
   return absl::InvalidArgumentError("unknown case kind " + c.kind);
 }
 
-TEST(CausalReferenceCasesTest, EveryCaseGivesCausalityLabsPagAndCounts) {
-  absl::StatusOr<std::vector<testing::ReferenceCase>> cases =
-      testing::ReadReferenceCases(CasesPath());
-  ASSERT_TRUE(cases.ok()) << cases.status();
-  ASSERT_FALSE(cases->empty());
-  if (std::getenv("AVDRL_CAUSAL_REFERENCE_CASES") == nullptr) {
-    ASSERT_GE(cases->size(), 40u);
-  }
+// Runs every case of `path`; prints how many gave the reference's PAG and counts (per kind) and
+// returns the number of cases that did not give both.
+int CheckCases(const std::string& path, size_t min_cases) {
+  absl::StatusOr<std::vector<testing::ReferenceCase>> cases = testing::ReadReferenceCases(path);
+  EXPECT_TRUE(cases.ok()) << cases.status();
+  if (!cases.ok()) return 1;
+  EXPECT_GE(cases->size(), min_cases) << path;
+  struct Tally {
+    int cases = 0, pags = 0, counts = 0, both = 0;
+  };
+  std::map<std::string, Tally> tally;
   int mismatched = 0;
   for (const testing::ReferenceCase& c : *cases) {
     absl::StatusOr<Outcome> got = RunCase(c);
-    ASSERT_TRUE(got.ok()) << c.name << ": " << got.status();
+    EXPECT_TRUE(got.ok()) << c.name << ": " << got.status();
+    if (!got.ok()) {
+      ++mismatched;
+      continue;
+    }
     const bool same_pag = got->pag == c.pag;
     const bool same_counts = got->counts == c.counts;
     EXPECT_TRUE(same_pag) << c.name << ": PAG differs\nexpected\n"
@@ -93,9 +102,41 @@ TEST(CausalReferenceCasesTest, EveryCaseGivesCausalityLabsPagAndCounts) {
                           << PagToText(*Pag::FromAdjacencyMatrix(got->pag),
                                        NumberNames(got->pag.rows()));
     EXPECT_EQ(got->counts, c.counts) << c.name << ": CI-test counts differ";
+    for (const std::string& key : {c.kind, std::string("all")}) {
+      Tally& t = tally[key];
+      ++t.cases;
+      t.pags += same_pag ? 1 : 0;
+      t.counts += same_counts ? 1 : 0;
+      t.both += (same_pag && same_counts) ? 1 : 0;
+    }
     mismatched += (same_pag && same_counts) ? 0 : 1;
   }
-  EXPECT_EQ(mismatched, 0) << "of " << cases->size() << " cases";
+  std::printf("%s\n", path.c_str());
+  for (const auto& [kind, t] : tally) {
+    std::printf("  %-13s %4d cases: identical PAG %4d, identical counts %4d, both %4d\n",
+                kind.c_str(), t.cases, t.pags, t.counts, t.both);
+  }
+  return mismatched;
+}
+
+// Up to 8 nodes: oracle ICD on DAGs with latents, ICD on simulated data and on 7-row attention,
+// TS-ICD on SVAR series (a few as series, the rest as the unrolled window's correlation).
+TEST(CausalReferenceCasesTest, SmallGraphsGiveCausalityLabsPagAndCounts) {
+  if (std::getenv("AVDRL_CAUSAL_REFERENCE_CASES") != nullptr) GTEST_SKIP();
+  EXPECT_EQ(CheckCases(testing::TestDataPath("reference_cases.txt"), 100), 0);
+}
+
+// 9-25 nodes, where Python's set order is no longer ascending.
+TEST(CausalReferenceCasesTest, LargeGraphsGiveCausalityLabsPagAndCounts) {
+  if (std::getenv("AVDRL_CAUSAL_REFERENCE_CASES") != nullptr) GTEST_SKIP();
+  EXPECT_EQ(CheckCases(testing::TestDataPath("reference_cases_large.txt"), 50), 0);
+}
+
+// A local set: AVDRL_CAUSAL_REFERENCE_CASES=/path/to/cases.txt (see data/README.md).
+TEST(CausalReferenceCasesTest, LocalCasesGiveCausalityLabsPagAndCounts) {
+  const char* path = std::getenv("AVDRL_CAUSAL_REFERENCE_CASES");
+  if (path == nullptr) GTEST_SKIP();
+  EXPECT_EQ(CheckCases(path, 1), 0);
 }
 
 }  // namespace

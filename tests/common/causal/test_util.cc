@@ -5,6 +5,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
@@ -228,7 +229,7 @@ absl::StatusOr<std::vector<ReferenceCase>> ReadReferenceCases(const std::string&
       } else if (key == "CORR" || key == "ATTENTION" || key == "SERIES") {
         c.matrix_kind = key;
         int rows = 0;
-        if (key == "CORR") rows = c.nodes;
+        if (key == "CORR") rows = c.kind == "tsicd_corr" ? c.vars * c.window : c.nodes;
         if (key == "ATTENTION") rows = c.nodes;
         if (key == "SERIES") ok = int_field(1, &rows);
         std::vector<std::vector<double>> data;
@@ -251,7 +252,7 @@ absl::StatusOr<std::vector<ReferenceCase>> ReadReferenceCases(const std::string&
           c.counts.push_back(v);
         }
       } else if (key == "PAG") {
-        const int p = c.kind == "tsicd_series" ? c.vars * c.window : c.nodes;
+        const int p = absl::StartsWith(c.kind, "tsicd") ? c.vars * c.window : c.nodes;
         c.pag.resize(p, p);
         for (int r = 0; ok && r < p && i < lines.size(); ++r, ++i) {
           ok = numbers(lines[i], &row) && static_cast<int>(row.size()) == p;

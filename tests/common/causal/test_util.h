@@ -41,7 +41,7 @@ std::string TestDataPath(absl::string_view name);
 // One case of tests/common/causal/data/reference_cases.txt: an input and causality-lab's output.
 struct ReferenceCase {
   std::string name;
-  std::string kind;  // icd_oracle, icd_corr, tsicd_series
+  std::string kind;  // icd_oracle, icd_corr, tsicd_series, tsicd_corr
   int nodes = 0;     // observed nodes (ICD)
   int vars = 0;      // TS-ICD variables per slice
   int window = 0;    // TS-ICD slices
@@ -50,7 +50,9 @@ struct ReferenceCase {
   bool selection_bias = true;
   int dag_nodes = 0;
   std::vector<std::pair<int, int>> dag_edges;
-  Eigen::MatrixXd matrix;  // CORR (nodes x nodes), ATTENTION (nodes x T) or SERIES (steps x vars)
+  // CORR (nodes x nodes; for tsicd_corr the unrolled window's, (vars * window) squared),
+  // ATTENTION (nodes x T) or SERIES (steps x vars).
+  Eigen::MatrixXd matrix;
   std::string matrix_kind;  // CORR, ATTENTION, SERIES or empty
   std::vector<std::int64_t> counts;
   Eigen::MatrixXi pag;

@@ -1,12 +1,30 @@
-"""Writes random causal-discovery cases and causality-lab's answers for them (reference_cases.txt).
+"""Writes random causal-discovery cases and causality-lab's answers for them (reference_cases*.txt).
 
 Usage: CAUSALITY_LAB=/path/to/causality-lab python3 make_reference_cases.py OUT SEED \
            N_ORACLE N_DATA N_ATTENTION N_TS
-Needs numpy and scipy (Debian: python3-numpy python3-scipy). BIG=1 draws 9-15-node graphs and
-TS windows of up to 21 nodes instead of at most 8 nodes. See README.md for the TS-ICD patch.
+Needs numpy and scipy (Debian: python3-numpy python3-scipy). See README.md for the TS-ICD patch.
+
+Environment:
+  SIZE=small (default)  4-8 nodes; TS windows of up to 8 nodes.
+  SIZE=large            9-25 nodes: DAGs with up to 3 latents, ICD on simulated data and on
+                        CLEANN attention of 9-25 rows, TS-ICD mostly with window 3 over 7 variables.
+  COMPACT=1             store the correlation matrix the reference used instead of the attention
+                        matrix (icd_corr, CORR) or the series (tsicd_corr: the unrolled window's
+                        Pearson correlation and its sample count), which keeps large cases small;
+  KEEP_RAW=K            with COMPACT=1, still store the first K attention and K TS cases raw.
+
+The script re-runs itself with PYTHONHASHSEED=0: causality-lab keeps its three edge-mark names in
+a Python set of strings, whose order (and so the order in which a node's neighbours are collected)
+follows the per-process string hash seed. Seed 0 makes the reference's answer well defined.
 """
 import sys, random, os
-BIG = os.environ.get('BIG') == '1'
+if os.environ.get('PYTHONHASHSEED') != '0':
+    os.execve(sys.executable, [sys.executable] + sys.argv, dict(os.environ, PYTHONHASHSEED='0'))
+SIZE = os.environ.get('SIZE', 'small')
+assert SIZE in ('small', 'large'), 'SIZE is small or large'
+LARGE = SIZE == 'large'
+COMPACT = os.environ.get('COMPACT') == '1'
+KEEP_RAW = int(os.environ.get('KEEP_RAW', '0'))
 if 'CAUSALITY_LAB' not in os.environ:
     sys.exit('set CAUSALITY_LAB to a checkout of IntelLabs/causality-lab')
 sys.path.insert(0, os.environ['CAUSALITY_LAB'])
@@ -78,14 +96,24 @@ def emit(f, name, kind, header, matrix_lines, counts, adj):
     f.write('PAG\n')
     for row in adj: f.write(' '.join(str(int(v)) for v in row) + '\n')
     f.write('END\n')
+    f.flush()
 
-def main(out_path, seed, n_icd_data, n_icd_oracle, n_attention, n_ts):
+def graph_size(rng, max_latents):
+    # Observed nodes, latents and the edge probability of the random DAG.
+    if LARGE:
+        n_obs = rng.randint(9, 25); n_lat = rng.randint(0, max_latents)
+        n_total = n_obs + n_lat
+        return n_obs, n_lat, rng.uniform(1.5, 4.0) / (n_total - 1)  # mean degree 1.5-4
+    n_obs = rng.randint(4, 8); n_lat = rng.randint(0, max_latents)
+    return n_obs, n_lat, rng.uniform(0.2, 0.5)
+
+def main(out_path, seed, n_oracle, n_data, n_attention, n_ts):
     rng = random.Random(seed); rng_np = np.random.default_rng(seed)
     with open(out_path, 'w') as f:
-        for c in range(n_icd_oracle):
-            n_obs_target = rng.randint(9, 15) if BIG else rng.randint(4, 8); n_lat = rng.randint(0, 3)
-            n_total = n_obs_target + n_lat
-            edges = random_dag(rng, n_total, rng.uniform(0.1, 0.3) if BIG else rng.uniform(0.2, 0.5))
+        for c in range(n_oracle):
+            n_obs, n_lat, p_edge = graph_size(rng, 3)
+            n_total = n_obs + n_lat
+            edges = random_dag(rng, n_total, p_edge)
             edges, k = relabel_latents(rng, n_total, edges, n_lat)
             dag = make_dag(n_total, edges)
             ci = DSep(dag, count_tests=True, use_cache=True)
@@ -95,10 +123,10 @@ def main(out_path, seed, n_icd_data, n_icd_oracle, n_attention, n_ts):
             emit(f, f'oracle{c}', 'icd_oracle',
                  [f'NODES {k}', f'SELECTION {int(sel)}', f'DAG {n_total} ' + ' '.join(f'{p} {q}' for p, q in edges)],
                  [], ci.test_counter, icd.graph.get_adj_mat())
-        for c in range(n_icd_data):
-            n_obs_target = rng.randint(9, 15) if BIG else rng.randint(4, 8); n_lat = rng.randint(0, 2)
-            n_total = n_obs_target + n_lat
-            edges = random_dag(rng, n_total, rng.uniform(0.1, 0.3) if BIG else rng.uniform(0.2, 0.5))
+        for c in range(n_data):
+            n_obs, n_lat, p_edge = graph_size(rng, 2)
+            n_total = n_obs + n_lat
+            edges = random_dag(rng, n_total, p_edge)
             edges, k = relabel_latents(rng, n_total, edges, n_lat)
             n = rng.choice([200, 500, 1000, 3000])
             X = simulate(rng_np, n_total, edges, n)[:, :k]
@@ -110,7 +138,10 @@ def main(out_path, seed, n_icd_data, n_icd_oracle, n_attention, n_ts):
             emit(f, f'data{c}', 'icd_corr', [f'NODES {k}', f'N {n}', f'ALPHA {fmt(alpha)}', 'CORR'],
                  [' '.join(fmt(v) for v in row) for row in R], ci.test_counter, icd.graph.get_adj_mat())
         for c in range(n_attention):
-            T = rng.choice([20, 50, 100]); k = 7
+            if LARGE:
+                T = rng.choice([50, 100, 200]); k = rng.randint(9, 25)
+            else:
+                T = rng.choice([20, 50, 100]); k = 7
             logits = rng_np.normal(size=(k, T)) * rng.uniform(0.5, 3.0)
             # mix a few rows so that there is structure
             for i in range(1, k):
@@ -127,10 +158,18 @@ def main(out_path, seed, n_icd_data, n_icd_oracle, n_attention, n_ts):
             ci.correlation_matrix = R
             icd = LearnStructICD(set(range(k)), ci)
             icd.learn_structure()
-            emit(f, f'attention{c}', 'icd_corr', [f'NODES {k}', f'N {n}', f'ALPHA {fmt(alpha)}', 'ATTENTION ' + str(T)],
-                 [' '.join(fmt(v) for v in row) for row in A], ci.test_counter, icd.graph.get_adj_mat())
+            if COMPACT and c >= KEEP_RAW:
+                header, lines = 'CORR', [' '.join(fmt(v) for v in row) for row in R]
+            else:
+                header, lines = 'ATTENTION ' + str(T), [' '.join(fmt(v) for v in row) for row in A]
+            emit(f, f'attention{c}', 'icd_corr', [f'NODES {k}', f'N {n}', f'ALPHA {fmt(alpha)}', header],
+                 lines, ci.test_counter, icd.graph.get_adj_mat())
         for c in range(n_ts):
-            d, w = rng.choice([(3, 3), (4, 3), (5, 2), (7, 3), (7, 2)] if BIG else [(2, 2), (2, 3), (3, 2), (4, 2), (2, 4)])
+            if LARGE:
+                d, w = (7, 3) if rng.random() < 0.5 else rng.choice(
+                    [(3, 3), (4, 3), (5, 3), (6, 3), (8, 3), (5, 4), (6, 4), (9, 2), (12, 2)])
+            else:
+                d, w = rng.choice([(2, 2), (2, 3), (3, 2), (4, 2), (2, 4)])
             steps = rng.choice([400, 1000])
             # SVAR(1) with contemporaneous effects among variables in index order
             X = np.zeros((steps + 50, d))
@@ -152,8 +191,15 @@ def main(out_path, seed, n_icd_data, n_icd_oracle, n_attention, n_ts):
             ci = CondIndepParCorr(threshold=alpha, dataset=unrolled, count_tests=True, use_cache=True)
             ts = LearnStructTSICD(nodes_list, ci)
             ts.learn_structure()
-            emit(f, f'ts{c}', 'tsicd_series', [f'VARS {d}', f'WINDOW {w}', f'ALPHA {fmt(alpha)}', f'SERIES {steps}'],
-                 [' '.join(fmt(v) for v in row) for row in X], ci.test_counter, ts.graph.get_adj_mat())
+            if COMPACT and c >= KEEP_RAW:
+                emit(f, f'ts{c}', 'tsicd_corr',
+                     [f'VARS {d}', f'WINDOW {w}', f'N {unrolled.shape[0]}', f'ALPHA {fmt(alpha)}', 'CORR'],
+                     [' '.join(fmt(v) for v in row) for row in ci.correlation_matrix],
+                     ci.test_counter, ts.graph.get_adj_mat())
+            else:
+                emit(f, f'ts{c}', 'tsicd_series',
+                     [f'VARS {d}', f'WINDOW {w}', f'ALPHA {fmt(alpha)}', f'SERIES {steps}'],
+                     [' '.join(fmt(v) for v in row) for row in X], ci.test_counter, ts.graph.get_adj_mat())
 
 if __name__ == '__main__':
     main(sys.argv[1], int(sys.argv[2]), *[int(a) for a in sys.argv[3:7]])
