@@ -1,9 +1,17 @@
+# Prometheus (the metrics model and text format) and civetweb (its HTTP server), from Debian's
+# prometheus-cpp-dev / libcivetweb-dev. GLOBAL: the learner and actor folders link them too.
+find_package(prometheus-cpp CONFIG REQUIRED GLOBAL)
+find_package(civetweb CONFIG REQUIRED GLOBAL)
+
 avdrl_add_library(avdrl_service
   SOURCES
     chunk.cc
     control_client.cc
     endpoint.cc
     messages.cc
+    metrics_http.cc
+    security.cc
+    service_metrics.cc
   PUBLIC_DEPS
     avdrl_proto
     avdrl_util
@@ -12,4 +20,14 @@ avdrl_add_library(avdrl_service
     absl::statusor
     absl::strings
     spdlog::spdlog
+    prometheus-cpp::core
+  PRIVATE_DEPS
+    civetweb::civetweb-cpp
+    absl::str_format
+)
+
+# avdrl-keygen: writes a CURVE key pair (NAME.key, NAME.pub).
+avdrl_add_executable(avdrl-keygen
+  SOURCES avdrl_keygen_main.cc
+  DEPS avdrl_service CLI11::CLI11
 )

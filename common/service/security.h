@@ -1,0 +1,138 @@
+// CURVE encryption and authentication for the service's sockets (ZeroMQ RFC 26 CurveZMQ, RFC 27 ZAP).
+//
+// The learner is the CURVE server on all three of its sockets; actors, the evaluator and the status
+// command are clients. A client needs its own key pair and the learner's public key; the learner
+// needs its key pair and an allow-list of client public keys, enforced by a ZAP handler that runs in
+// the learner's zmq context (inproc://zeromq.zap.01). A client without a key, with a key not on the
+// list or with the wrong server key never completes the handshake: it cannot register, gets no
+// config, weights or checkpoint, and cannot deliver a chunk. Every refusal is counted and logged
+// (rate-limited per key and reason).
+//
+// Key files (written by avdrl-keygen) use czmq's certificate layout, so czmq tools read them too:
+//   NAME.key  (mode 0600)  public-key = "<Z85>" and secret-key = "<Z85>"
+//   NAME.pub               public-key = "<Z85>"
+// Z85 keys are 40 characters (32 bytes).
+#ifndef AVDRL_COMMON_SERVICE_SECURITY_H_
+#define AVDRL_COMMON_SERVICE_SECURITY_H_
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "zmq.hpp"
+
+namespace avdrl::service {
+
+// Sets options on a socket before it binds or connects.
+using SocketSetup = std::function<void(zmq::socket_t&)>;
+
+// The ZAP domain the learner's CURVE sockets use.
+inline constexpr char kZapDomain[] = "avdrl";
+
+struct CurveKeyPair {
+  std::string public_key;  // Z85, 40 characters
+  std::string secret_key;  // Z85, 40 characters (empty when only the public key is known)
+};
+
+// True when the linked libzmq supports CURVE (built with libsodium; Debian's is).
+bool CurveAvailable();
+
+// A fresh key pair from libzmq (zmq_curve_keypair). Unimplemented when CURVE is unavailable.
+absl::StatusOr<CurveKeyPair> GenerateCurveKeyPair();
+
+// InvalidArgument unless `z85` is a 40-character Z85 string that decodes to 32 bytes; `what` names
+// the key in the message.
+absl::Status ValidateZ85Key(const std::string& z85, const std::string& what);
+
+// Writes `<prefix>.key` (both keys, mode 0600) and `<prefix>.pub` (the public key), each atomically.
+// Fails (AlreadyExists) rather than overwrite an existing key unless `overwrite`.
+absl::Status WriteKeyFiles(const CurveKeyPair& keys, const std::string& prefix, bool overwrite = false);
+
+// Reads a key pair file (`NAME.key`). NotFound / InvalidArgument naming the file and what is wrong
+// (no secret-key line, a malformed key).
+absl::StatusOr<CurveKeyPair> ReadKeyPairFile(const std::string& path);
+
+// Reads the public key of a `NAME.pub` or `NAME.key` file, or of a file holding just the Z85 key.
+absl::StatusOr<std::string> ReadPublicKeyFile(const std::string& path);
+
+// The allow-list of client keys: a folder (every `*.pub` file in it; names starting with '.' are
+// skipped, as Kubernetes' secret volumes keep their bookkeeping there) or one file with one key per
+// line (bare Z85 or `public-key = "..."`, '#' comments). InvalidArgument when it holds no key.
+absl::StatusOr<std::set<std::string>> ReadAllowList(const std::string& path);
+
+// The client side: sets ZMQ_CURVE_SERVERKEY, _PUBLICKEY and _SECRETKEY. REQUIRES: valid keys.
+SocketSetup CurveClientSetup(const CurveKeyPair& client, const std::string& server_public_key);
+
+// The server side: a ZAP handler checking client keys against an allow-list, plus monitors on the
+// server's sockets that log handshakes failing before ZAP is asked (clients without CURVE, or
+// using the wrong server key). One thread serves both.
+//
+// Thread safety: Setup and counts may be called from any thread.
+class CurveServer {
+ public:
+  struct Options {
+    CurveKeyPair keys;                // the server's pair
+    std::set<std::string> allowed;    // Z85 public keys of the clients let in
+    // At most one log line per (reason, key or endpoint) in this interval; the rest are counted.
+    std::chrono::milliseconds log_interval{10000};
+  };
+  struct Counts {
+    int64_t accepted = 0;             // ZAP: key on the list
+    int64_t refused_key = 0;          // ZAP: a CURVE client whose key is not on the list
+    int64_t refused_other = 0;        // ZAP: another mechanism or domain
+    int64_t failed_handshakes = 0;    // monitors: the handshake failed before ZAP (no/wrong keys)
+  };
+
+  // Binds the ZAP handler in `context` and starts the thread. AlreadyExists when the context
+  // already has a ZAP handler; InvalidArgument for malformed keys or an empty allow-list.
+  // `context` must outlive the server.
+  static absl::StatusOr<std::unique_ptr<CurveServer>> Start(zmq::context_t* context, Options options);
+
+  // Stops the thread. REQUIRES: every socket passed to Setup is closed (a CURVE server socket whose
+  // ZAP handler is gone would let any client in: libzmq then skips authentication).
+  ~CurveServer();
+
+  // Makes `socket` a CURVE server in the ZAP domain and attaches a handshake monitor. Call before
+  // bind, on the thread that owns the socket.
+  void Setup(zmq::socket_t& socket);
+
+  // The same as a SocketSetup (captures `this`, which must outlive its use).
+  SocketSetup AsSocketSetup();
+
+  Counts counts() const;
+
+ private:
+  CurveServer(zmq::context_t* context, Options options);
+  void Run();
+  void HandleZap();
+  // False once the monitored socket is closed.
+  bool HandleMonitor(zmq::socket_t& monitor);
+  bool ShouldLog(const std::string& key);
+
+  zmq::context_t* const context_;
+  const Options options_;
+  std::string secret_binary_, public_binary_;  // 32 bytes each
+  std::unique_ptr<zmq::socket_t> zap_;         // REP, used by the thread only
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+
+  mutable std::mutex mu_;
+  // Guarded by mu_:
+  std::vector<std::unique_ptr<zmq::socket_t>> new_monitors_;  // handed to the thread
+  std::vector<std::pair<std::string, std::chrono::steady_clock::time_point>> last_logged_;
+  Counts counts_;
+  int next_monitor_ = 0;
+};
+
+}  // namespace avdrl::service
+
+#endif  // AVDRL_COMMON_SERVICE_SECURITY_H_
