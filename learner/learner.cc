@@ -22,6 +22,7 @@
 #include "common/rl/rollout.h"
 #include "common/rl/seeds.h"
 #include "common/rl/trainer.h"
+#include "common/service/endpoint.h"
 #include "common/sim/params.h"
 #include "common/util/proto_io.h"
 #include "google/protobuf/util/message_differencer.h"
@@ -41,6 +42,8 @@ constexpr char kCheckpointsDir[] = "checkpoints";
 constexpr auto kEventWait = 50ms;
 // After training, how long the final "done" broadcast is given to reach the actors.
 constexpr auto kDoneGrace = 300ms;
+// The least time between two LearnerOptions::on_status calls.
+constexpr auto kStatusHookInterval = 100ms;
 
 double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
@@ -174,6 +177,7 @@ class Learner {
   int64_t last_checkpoint_version_ = -1;
   std::string last_checkpoint_path_;
   std::map<std::string, double> last_row_;  // the last metrics row (for the progress line)
+  Clock::time_point last_status_hook_;       // the last on_status call
 };
 
 absl::Status Learner::Start() {
@@ -280,10 +284,14 @@ absl::Status Learner::Start() {
              nn::DescribeArchitecture(spec_), net_->num_params(), train.num_envs(),
              train.steps_per_env(), sync_ ? "synchronous" : "asynchronous",
              sync_ ? "" : absl::StrCat(" (max policy lag ", config_.learner().max_policy_lag(), ")"));
-  log_->info("listening: trajectories {} (port {}), weights {} (port {}), control {} (port {})",
+  log_->info("listening: trajectories {} (port {}), weights {} (port {}), control {} (port {}){}",
              config_.learner().trajectory_bind(), server_->trajectory_port(),
              config_.learner().weights_bind(), server_->weights_port(),
-             config_.learner().control_bind(), server_->control_port());
+             config_.learner().control_bind(), server_->control_port(),
+             config_.learner().control_local_bind().empty()
+                 ? std::string()
+                 : absl::StrCat(", local control ", config_.learner().control_local_bind(),
+                                " (no CURVE)"));
   return absl::OkStatus();
 }
 
@@ -612,6 +620,7 @@ absl::Status Learner::Train() {
   }
   last_row_ = row;
   if (absl::Status s = WriteMetrics(row); !s.ok()) return s;
+  if (options_.on_update) options_.on_update(row);
   const int every = train.checkpoint_every_updates();
   if (every > 0 && train_state_.counters.policy_version() % every == 0) {
     if (absl::Status s = WriteCheckpoint(); !s.ok()) return s;
@@ -644,7 +653,7 @@ absl::Status Learner::WriteCheckpoint() {
 }
 
 void Learner::UpdateStatus() {
-  std::lock_guard<std::mutex> lock(state_.mu);
+  std::unique_lock<std::mutex> lock(state_.mu);
   proto::Status& s = state_.status;
   s.set_phase(train_state_.counters.phase());
   s.set_version(train_state_.counters.policy_version());
@@ -656,6 +665,14 @@ void Learner::UpdateStatus() {
   s.set_uptime_s(Seconds(start_, Clock::now()));
   s.set_run_dir(options_.run_dir);
   s.set_done(Done());
+  const auto now = Clock::now();
+  if (options_.on_status && (now - last_status_hook_ >= kStatusHookInterval || Done())) {
+    last_status_hook_ = now;
+    proto::Status snapshot;
+    FillStatus(state_, now, &snapshot);
+    lock.unlock();
+    options_.on_status(snapshot);
+  }
 }
 
 void Learner::MaybeProgress() {
@@ -790,6 +807,15 @@ absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
   if (l.chunk_queue() < 1) return bad("learner.chunk_queue", "must be >= 1");
   if (!(l.linger_s() >= 0)) return bad("learner.linger_s", "must be >= 0");
   if (!(l.progress_interval_s() > 0)) return bad("learner.progress_interval_s", "must be > 0");
+  if (!(l.health_stall_s() > 0)) return bad("learner.health_stall_s", "must be > 0");
+  if (!l.control_local_bind().empty()) {
+    absl::StatusOr<service::Endpoint> ep = service::ParseEndpoint(l.control_local_bind(), true);
+    if (!ep.ok()) return bad("learner.control_local_bind", std::string(ep.status().message()));
+    if (!ep->IsLoopback()) {
+      return bad("learner.control_local_bind",
+                 absl::StrCat(l.control_local_bind(), " is not a loopback address (it is never encrypted)"));
+    }
+  }
   const proto::ActorConfig& a = config.actor();
   if (a.send_hwm() < 1) return bad("actor.send_hwm", "must be >= 1");
   if (a.send_buffer_kb() < 4) return bad("actor.send_buffer_kb", "must be >= 4");

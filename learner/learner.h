@@ -19,11 +19,13 @@
 
 #include <atomic>
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 
 #include "absl/status/status.h"
 #include "proto/run.pb.h"
+#include "proto/wire.pb.h"
 #include "spdlog/logger.h"
 #include "zmq.hpp"
 
@@ -40,6 +42,11 @@ struct LearnerOptions {
   std::function<void(zmq::socket_t&)> socket_setup;
   // Called once the sockets are bound, with the ports (tests bind tcp://127.0.0.1:*).
   std::function<void(int trajectory, int weights, int control)> on_bound;
+  // Monitoring hooks (Prometheus), called on the training thread: on_update after each update with
+  // its metrics.csv row (column -> value, NaN where it does not apply); on_status from the training
+  // loop, at most every 100 ms, with what GetStatus would answer (actors included).
+  std::function<void(const std::map<std::string, double>& row)> on_update;
+  std::function<void(const proto::Status& status)> on_status;
 };
 
 // Checks the service sections against the rest of the config (chunk_steps divides steps_per_env,

@@ -24,6 +24,7 @@ ServerOptions ServerOptions::FromConfig(const proto::LearnerConfig& c) {
   o.trajectory_bind = c.trajectory_bind();
   o.weights_bind = c.weights_bind();
   o.control_bind = c.control_bind();
+  o.control_local_bind = c.control_local_bind();
   o.max_message_bytes = static_cast<int64_t>(c.max_message_mb()) << 20;
   o.receive_hwm = c.receive_hwm();
   o.receive_buffer_bytes = c.receive_buffer_kb() * 1024;
@@ -31,6 +32,28 @@ ServerOptions ServerOptions::FromConfig(const proto::LearnerConfig& c) {
   o.linger = std::chrono::milliseconds(static_cast<int64_t>(c.linger_s() * 1000));
   o.chunk_steps = c.chunk_steps();
   return o;
+}
+
+void FillStatus(const LearnerState& state, Clock::time_point now, proto::Status* st) {
+  *st = state.status;
+  st->set_actors_alive(state.registry.alive_count());
+  st->set_total_envs(state.registry.total_envs());
+  st->set_free_envs(state.registry.total_envs() - state.registry.assigned_envs());
+  for (const auto& [id, a] : state.registry.alive()) {
+    proto::ActorStatus* as = st->add_actors();
+    as->set_actor_id(id);
+    as->set_hostname(a.hostname);
+    as->set_env_begin(a.env_begin);
+    as->set_num_envs(a.num_envs);
+    as->set_alive(true);
+    as->set_last_heartbeat_age_s(std::chrono::duration<double>(now - a.last_seen).count());
+    as->set_version(a.version);
+    as->set_steps_per_s(a.steps_per_s);
+    as->set_env_steps(a.env_steps);
+  }
+  for (int r = 0; r < service::kNumRejects; ++r) {
+    (*st->mutable_rejected())[service::RejectName(static_cast<Reject>(r))] = state.rejected[r];
+  }
 }
 
 LearnerServer::LearnerServer(zmq::context_t* context, LearnerState* state, ServerOptions options)
@@ -47,6 +70,15 @@ absl::Status LearnerServer::Start() {
     if (type == zmq::socket_type::pull) {  // options reach connections accepted after bind
       s->set(zmq::sockopt::rcvhwm, options_.receive_hwm);
       s->set(zmq::sockopt::rcvbuf, options_.receive_buffer_bytes);
+    }
+    if (type == zmq::socket_type::router && !options_.control_local_bind.empty()) {
+      // Security options only reach later binds: this endpoint stays without CURVE.
+      try {
+        s->bind(options_.control_local_bind);
+      } catch (const zmq::error_t& e) {
+        return absl::UnavailableError(
+            absl::StrCat("cannot bind ", options_.control_local_bind, ": ", e.what()));
+      }
     }
     if (options_.socket_setup) options_.socket_setup(*s);
     try {
@@ -169,29 +201,9 @@ void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& bo
     case proto::Envelope::kGetWeights:
       *reply.mutable_weights() = state_->weights;
       break;
-    case proto::Envelope::kGetStatus: {
-      proto::Status* st = reply.mutable_status();
-      *st = state_->status;
-      st->set_actors_alive(state_->registry.alive_count());
-      st->set_total_envs(state_->registry.total_envs());
-      st->set_free_envs(state_->registry.total_envs() - state_->registry.assigned_envs());
-      for (const auto& [id, a] : state_->registry.alive()) {
-        proto::ActorStatus* as = st->add_actors();
-        as->set_actor_id(id);
-        as->set_hostname(a.hostname);
-        as->set_env_begin(a.env_begin);
-        as->set_num_envs(a.num_envs);
-        as->set_alive(true);
-        as->set_last_heartbeat_age_s(std::chrono::duration<double>(now - a.last_seen).count());
-        as->set_version(a.version);
-        as->set_steps_per_s(a.steps_per_s);
-        as->set_env_steps(a.env_steps);
-      }
-      for (int r = 0; r < service::kNumRejects; ++r) {
-        (*st->mutable_rejected())[service::RejectName(static_cast<Reject>(r))] = state_->rejected[r];
-      }
+    case proto::Envelope::kGetStatus:
+      FillStatus(*state_, now, reply.mutable_status());
       break;
-    }
     case proto::Envelope::kGetCheckpoint: {
       const int64_t version = req->get_checkpoint().has_version() ? req->get_checkpoint().version() : -1;
       lock.unlock();  // reading a checkpoint file does not need the state

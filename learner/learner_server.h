@@ -26,6 +26,8 @@ struct ServerOptions {
   std::string trajectory_bind;
   std::string weights_bind;
   std::string control_bind;
+  // An extra control endpoint bound before socket_setup runs, so without CURVE (loopback only).
+  std::string control_local_bind;
   int64_t max_message_bytes = 64 << 20;
   int receive_hwm = 4;
   int receive_buffer_bytes = 256 << 10;
@@ -42,6 +44,10 @@ struct ServerOptions {
 
   static ServerOptions FromConfig(const proto::LearnerConfig& c);
 };
+
+// The answer to GetStatus: state.status plus the actors alive (with their heartbeat ages at `now`),
+// the env slots and the rejected-message counts. REQUIRES: state.mu held.
+void FillStatus(const LearnerState& state, Clock::time_point now, proto::Status* out);
 
 class LearnerServer {
  public:
