@@ -2,7 +2,7 @@
 //
 // LearnerMetrics: the learner's, fed by the learner's monitoring hooks
 // (learner::LearnerOptions::on_update / on_status) and read at scrape time. Names and labels are
-// listed in docs/deployment.md ("Monitoring"); deploy/grafana/avdrl.json charts them.
+// listed in docs/deployment.md ("Monitoring"); deploy/monitoring/avdrl-dashboard.json charts them.
 //
 // Values that reset when the process restarts are counters (_total); those restored from a
 // checkpoint (steps, version) are gauges. A value the learner has not produced yet (no update so
