@@ -78,8 +78,7 @@ absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& 
   HtmlReport report(absl::StrCat("avdrl evaluation: ", r.info.label()));
   const proto::CheckpointInfo& c = r.info.checkpoint();
   report.Section("Run");
-  HtmlTable run;
-  run.header = {"", ""};
+  HtmlTable run;  // no header row: a two-column key/value table
   const proto::SimConfig& sim = r.info.sim();
   run.rows = {{"model", r.info.label()},
               {"architecture", c.architecture()},

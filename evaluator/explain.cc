@@ -410,6 +410,8 @@ absl::Status WriteTemporal(const Explainer& ex, const std::string& dir, FigureRe
     if (absl::Status st = Write(dir, file, csv); !st.ok()) return st;
     std::string gp = Preamble();
     absl::StrAppend(&gp, "set xlabel 'time relative to the lane-change point (s)'\n",
+                    absl::StrFormat("set xrange [%g:%g]\n", -ex.options().temporal_before_s,
+                                    ex.options().temporal_after_s),
                     "set ylabel 'attention weight'\nset yrange [0:1.05]\nset key outside right top\n",
                     "set arrow 1 from 0, graph 0 to 0, graph 1 nohead dt 2 lw 2 lc rgb '#555555'\n",
                     "set title ",
@@ -462,6 +464,8 @@ absl::Status WriteTemporal(const Explainer& ex, const std::string& dir, FigureRe
     if (absl::Status st = Write(dir, file, csv); !st.ok()) return st;
     std::string gp = Preamble();
     absl::StrAppend(&gp, "set xlabel 'time relative to the lane-change point (s)'\n",
+                    absl::StrFormat("set xrange [%g:%g]\n", -ex.options().temporal_before_s,
+                                    ex.options().temporal_after_s),
                     "set ylabel 'attention weight'\nset yrange [0:1.05]\nset key top left\n",
                     "set style fill transparent solid 0.18 noborder\n",
                     "set arrow 1 from 0, graph 0 to 0, graph 1 nohead dt 2 lw 2 lc rgb '#555555'\n",

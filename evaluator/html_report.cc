@@ -1,5 +1,7 @@
 #include "evaluator/html_report.h"
 
+#include <algorithm>
+
 #include "absl/strings/str_cat.h"
 
 namespace avdrl::evaluator {
@@ -61,9 +63,13 @@ void HtmlReport::Html(const std::string& html) { absl::StrAppend(&body_, html, "
 void HtmlReport::Table(const HtmlTable& t) {
   body_ += "<table>\n";
   if (!t.caption.empty()) absl::StrAppend(&body_, "<caption>", HtmlEscape(t.caption), "</caption>\n");
-  body_ += "<tr>";
-  for (const std::string& h : t.header) absl::StrAppend(&body_, "<th>", HtmlEscape(h), "</th>");
-  body_ += "</tr>\n";
+  const bool has_header =
+      std::any_of(t.header.begin(), t.header.end(), [](const std::string& h) { return !h.empty(); });
+  if (has_header) {
+    body_ += "<tr>";
+    for (const std::string& h : t.header) absl::StrAppend(&body_, "<th>", HtmlEscape(h), "</th>");
+    body_ += "</tr>\n";
+  }
   for (const auto& row : t.rows) {
     body_ += "<tr>";
     for (const std::string& c : row) absl::StrAppend(&body_, "<td>", HtmlEscape(c), "</td>");

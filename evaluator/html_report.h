@@ -16,7 +16,7 @@ namespace avdrl::evaluator {
 
 struct HtmlTable {
   std::string caption;
-  std::vector<std::string> header;
+  std::vector<std::string> header;             // no header row when empty (or all empty)
   std::vector<std::vector<std::string>> rows;  // cells as text (escaped when rendered)
 };
 
