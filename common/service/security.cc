@@ -206,7 +206,7 @@ absl::StatusOr<CurveKeyPair> ReadKeyPairFile(const std::string& path) {
   }
   keys.public_key = pub;
   struct stat st{};
-  if (stat(path.c_str(), &st) == 0 && (st.st_mode & 0077) != 0) {
+  if (stat(path.c_str(), &st) == 0 && (st.st_mode & 0007) != 0) {
     spdlog::warn("the secret key file '{}' is readable by other users (mode {:o}); chmod 600 it",
                  path, st.st_mode & 0777);
   }

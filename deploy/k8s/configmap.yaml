@@ -1,0 +1,86 @@
+# The run's config (one RunConfig in protobuf text format): the paper preset
+# (deploy/configs/paper.pbtxt, the 2-head ego-attention model with PPO) and the learner's sockets
+# for the cluster. train.num_envs env slots are shared by the actors: replicas x --envs of
+# actors.yaml should cover them (the first batch waits for all of them).
+apiVersion: v1
+kind: ConfigMap
+metadata:
+  name: avdrl-config
+  namespace: avdrl
+  labels:
+    app.kubernetes.io/part-of: avdrl
+data:
+  run.pbtxt: |
+    # The paper's preset (RunConfig, proto/run.proto): the 2-head ego-attention model trained with PPO on
+    # the paper's highway (the sim section is deploy/configs/paper_sim.pbtxt).
+    #   build/bin/avdrl-train --config deploy/configs/paper.pbtxt --run-dir runs/attention2
+    # For the paper's two-stage training, first train deploy/configs/paper_baseline.pbtxt, then add
+    #   train { expert_checkpoint: "runs/baseline/checkpoints/latest.pb" imitation_env_steps: 200000 }
+    # (see docs/training.md).
+
+    # highway-env's highway: 3 lanes, 50 other vehicles at density 1, 15 Hz simulation, 5 Hz policy,
+    # 40 s episodes, the paper's reward; leaving the road ends the episode.
+    sim {
+      lanes_count: 3
+      vehicles_count: 50
+      vehicles_density: 1
+      simulation_frequency_hz: 15
+      policy_frequency_hz: 5
+      duration_s: 40
+      offroad_terminal: true
+      reward: REWARD_PAPER
+    }
+
+    # 42,309 parameters (section III-B).
+    model {
+      architecture: ARCH_EGO_ATTENTION
+      attention_heads: 2
+      feature_size: 64
+      embedding_hidden_size: 64
+      head_hidden_layers: 2
+      head_hidden_size: 64
+      log_std_init: 0
+    }
+
+    # PPO with Stable-Baselines3's defaults (../shared/specs/ppo.md 6.1); every field is listed so the
+    # preset reads on its own.
+    ppo {
+      learning_rate: 3e-4
+      learning_rate_schedule: LR_CONSTANT
+      minibatch_size: 64
+      num_epochs: 10
+      gamma: 0.99
+      gae_lambda: 0.95
+      clip_range: 0.2
+      clip_range_vf: 0          # off
+      normalize_advantage: true
+      ent_coef: 0
+      vf_coef: 0.5
+      max_grad_norm: 0.5
+      target_kl: 0              # off
+      adam_eps: 1e-5
+      num_threads: 1
+    }
+
+    # 8 copies x 256 steps = 2048 samples per update (SB3's n_steps with one env); the paper trains
+    # for 3M environment steps.
+    train {
+      seed: 0
+      num_envs: 8
+      steps_per_env: 256
+      total_env_steps: 3000000
+      checkpoint_every_updates: 10
+      keep_checkpoints: 5
+    }
+
+    # The cluster's sockets (see learner.yaml's ports). CURVE keys come from the avdrl-curve Secret;
+    # the local control endpoint (no CURVE) is reachable only inside the learner's pod, by the
+    # evaluator sidecar.
+    learner {
+      trajectory_bind: "tcp://0.0.0.0:5555"
+      weights_bind: "tcp://0.0.0.0:5556"
+      control_bind: "tcp://0.0.0.0:5557"
+      control_local_bind: "tcp://127.0.0.1:5558"
+      metrics_bind: "0.0.0.0:9100"
+      health_stall_s: 900
+    }
