@@ -1,0 +1,22 @@
+# Deployment tests: CURVE and Prometheus with real processes, the Kubernetes manifests (structure),
+# the plain-hosts launcher, a real single-node Slurm cluster, and hosts made of network namespaces.
+# The last two are `slow` (the sanitizer run of CI skips them) and skip themselves, naming the
+# reason, where Slurm cannot be installed or started / without root or `ip netns`.
+find_package(CURL REQUIRED)          # HTTP client for the scrapes (libcurl4-openssl-dev)
+find_package(yaml-cpp REQUIRED)      # parsing the manifests (libyaml-cpp-dev)
+
+set(AVDRL_DEPLOY_BINARIES avdrl-learner avdrl-actor avdrl-keygen avdrl-evaluator)
+
+avdrl_add_test(deploy_secure_service_test SOURCES secure_service_test.cc
+               DEPS avdrl_service CURL::libcurl LABELS service)
+avdrl_add_test(deploy_metrics_test SOURCES metrics_test.cc
+               DEPS avdrl_service CURL::libcurl yaml-cpp LABELS service)
+avdrl_add_test(deploy_k8s_manifest_test SOURCES k8s_manifest_test.cc
+               DEPS avdrl_learner avdrl_rl yaml-cpp)
+avdrl_add_test(deploy_hosts_test SOURCES hosts_test.cc DEPS avdrl_rl LABELS service)
+avdrl_add_test(deploy_slurm_test SOURCES slurm_test.cc DEPS avdrl_rl LABELS slow)
+avdrl_add_test(deploy_netns_test SOURCES netns_test.cc DEPS avdrl_rl avdrl_service CURL::libcurl LABELS slow)
+foreach(t deploy_secure_service_test deploy_metrics_test deploy_k8s_manifest_test deploy_hosts_test
+          deploy_slurm_test deploy_netns_test)
+  add_dependencies(${t} ${AVDRL_DEPLOY_BINARIES})
+endforeach()
