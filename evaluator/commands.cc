@@ -13,12 +13,13 @@
 #include "absl/strings/str_split.h"
 #include "common/service/control_client.h"
 #include "common/util/csv.h"
-#include "common/util/files.h"
+#include "evaluator/output_file.h"
 #include "common/util/proto_io.h"
 #include "evaluator/episode_runner.h"
 #include "evaluator/html_report.h"
 #include "evaluator/progress.h"
 #include "evaluator/trace_io.h"
+#include "google/protobuf/text_format.h"
 #include "spdlog/spdlog.h"
 
 namespace avdrl::evaluator {
@@ -66,9 +67,11 @@ struct RunOutputs {
 
 absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& dir, std::ostream* out) {
   const Summary summary = Summarise(r.metrics, r.ttc_cap_s);
-  if (absl::Status st = WriteFileAtomic(Path(dir, kEpisodesFileName), EpisodesCsv(r.metrics)); !st.ok()) return st;
-  if (absl::Status st = WriteFileAtomic(Path(dir, kSummaryFileName), SummaryJson(summary, r.info)); !st.ok()) return st;
-  if (absl::Status st = WriteTextProtoFile(Path(dir, kRunInfoFileName), r.info); !st.ok()) return st;
+  if (absl::Status st = WriteOutputFile(Path(dir, kEpisodesFileName), EpisodesCsv(r.metrics)); !st.ok()) return st;
+  if (absl::Status st = WriteOutputFile(Path(dir, kSummaryFileName), SummaryJson(summary, r.info)); !st.ok()) return st;
+  std::string info_text;
+  google::protobuf::TextFormat::PrintToString(r.info, &info_text);
+  if (absl::Status st = WriteOutputFile(Path(dir, kRunInfoFileName), info_text); !st.ok()) return st;
 
   FigureRenderer renderer(r.gnuplot);
   if (!renderer.available()) {
@@ -110,7 +113,7 @@ absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& 
   self.label = r.info.label();
   self.episodes = r.metrics;
   const std::string fig_csv = "fig6_metrics.csv";
-  if (absl::Status st = WriteFileAtomic(Path(dir, fig_csv), Figure6Csv({self}, r.ttc_cap_s)); !st.ok()) return st;
+  if (absl::Status st = WriteOutputFile(Path(dir, fig_csv), Figure6Csv({self}, r.ttc_cap_s)); !st.ok()) return st;
   Figure fig;
   fig.name = "metrics";
   fig.title = "Driving metrics per episode";
@@ -133,7 +136,7 @@ absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& 
       return st;
     }
   }
-  if (absl::Status st = WriteFileAtomic(Path(dir, kReportFileName), report.Render()); !st.ok()) return st;
+  if (absl::Status st = WriteOutputFile(Path(dir, kReportFileName), report.Render()); !st.ok()) return st;
   if (out != nullptr) *out << SummaryTable(summary, r.info.label());
   return summary;
 }
@@ -271,7 +274,7 @@ absl::Status WriteCurve(const std::string& dir, const std::vector<std::vector<do
     for (double v : row) cells.push_back(FormatDouble17(v));
     absl::StrAppend(&csv, absl::StrJoin(cells, ","), "\n");
   }
-  if (absl::Status st = WriteFileAtomic(Path(dir, kCurveFileName), csv); !st.ok()) return st;
+  if (absl::Status st = WriteOutputFile(Path(dir, kCurveFileName), csv); !st.ok()) return st;
   // Figure: four metrics against the training steps, with their intervals.
   const std::vector<std::string> cols = CurveColumns();
   auto col = [&](const std::string& name) {
@@ -313,7 +316,7 @@ absl::Status WriteCurve(const std::string& dir, const std::vector<std::vector<do
   report.Table(t);
   report.Section("Per-checkpoint reports");
   report.Links(links);
-  return WriteFileAtomic(Path(dir, kReportFileName), report.Render());
+  return WriteOutputFile(Path(dir, kReportFileName), report.Render());
 }
 
 // Waits `d`, returning early (true) when a stop is requested.

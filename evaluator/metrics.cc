@@ -1,6 +1,7 @@
 #include "evaluator/metrics.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <limits>
 
@@ -195,7 +196,10 @@ std::string JsonString(const std::string& s) {
 
 std::string JsonNumber(double v) {
   if (!std::isfinite(v)) return "null";
-  return absl::StrFormat("%.17g", v);
+  char buf[64];
+  // The shortest text that reads back as the same double (0.95, not 0.94999999999999996).
+  const std::to_chars_result r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
 }
 
 std::string SummaryJson(const Summary& s, const proto::RunInfo& info) {

@@ -74,4 +74,11 @@ absl::Status StreamingFile::Commit() {
   return absl::OkStatus();
 }
 
+absl::Status WriteOutputFile(const std::string& path, absl::string_view contents) {
+  absl::StatusOr<std::unique_ptr<StreamingFile>> file = StreamingFile::Create(path);
+  if (!file.ok()) return file.status();
+  if (absl::Status st = (*file)->Append(contents); !st.ok()) return st;
+  return (*file)->Commit();
+}
+
 }  // namespace avdrl::evaluator

@@ -37,6 +37,9 @@ class StreamingFile {
   int fd_;  // -1 once closed
 };
 
+// Writes a whole report file the same way (readable by others: mode 0644, unlike mkstemp's 0600).
+absl::Status WriteOutputFile(const std::string& path, absl::string_view contents);
+
 }  // namespace avdrl::evaluator
 
 #endif  // AVDRL_EVALUATOR_OUTPUT_FILE_H_

@@ -122,6 +122,16 @@ TEST(Metrics, EpisodesCsvMissingColumnIsNamed) {
   EXPECT_NE(back.status().message().find("'length'"), std::string::npos) << back.status();
 }
 
+TEST(Metrics, JsonNumbersAreShortestAndNullForNonFinite) {
+  EXPECT_EQ(JsonNumber(0.95), "0.95");
+  EXPECT_EQ(JsonNumber(1.94), "1.94");
+  EXPECT_EQ(JsonNumber(25), "25");
+  EXPECT_EQ(JsonNumber(kInf), "null");
+  EXPECT_EQ(JsonNumber(std::nan("")), "null");
+  EXPECT_EQ(std::stod(JsonNumber(0.1 + 0.2)), 0.1 + 0.2);
+  EXPECT_EQ(JsonString("a\"b\n"), "\"a\\\"b\\n\"");
+}
+
 TEST(Metrics, ReversalWindowSteps) {
   EXPECT_EQ(ReversalWindowSteps(2.0, 0.2), 10);
   EXPECT_EQ(ReversalWindowSteps(0.0, 0.2), 0);
