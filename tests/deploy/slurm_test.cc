@@ -237,8 +237,9 @@ TEST_F(SlurmTest, HeterogeneousJobCheckpointsOnUsr1RequeuesAndResumes) {
   EXPECT_THAT(llog, HasSubstr("--auto-resume: continuing the run"));
   EXPECT_THAT(ReadText(out_file), HasSubstr("(restart 1)"));
   EXPECT_GE(v_resumed, v_before);  // the signal's checkpoint or the SIGTERM's, never older
-  EXPECT_TRUE(std::filesystem::exists(Path(absl::StrFormat("run/checkpoints/ckpt-%010d.pb", v_resumed))))
-      << v_resumed;
+  // ...which the first run wrote.
+  const std::string run1 = llog.substr(0, llog.find("--auto-resume: continuing the run"));
+  EXPECT_THAT(run1, HasSubstr(absl::StrFormat("checkpoints/ckpt-%010d.pb", v_resumed))) << v_resumed;
 
   // metrics.csv: one row per version, in order; the rerun's rows start right after the resumed
   // version (a version run 1 trained past its last checkpoint may appear twice, never one missing).
