@@ -36,9 +36,15 @@ enum class Mark : std::uint8_t {
 
 // The order in which causality-lab's `MixedGraph.edge_mark_types` (a Python set of the strings
 // 'o--', '<--', '---') iterates when Python's string hash seed is 0 (PYTHONHASHSEED=0): circle,
-// tail, arrowhead. It is the order in which `find_adjacent_nodes` collects a node's neighbours. Other
-// hash seeds give other orders (the reference's answers then change with the seed).
-inline constexpr Mark kReferenceMarkOrder[3] = {Mark::kCircle, Mark::kTail, Mark::kArrow};
+// tail, arrowhead. It is the order in which `find_adjacent_nodes` collects a node's neighbours, and
+// the only order in the reference that depends on the hash seed; other seeds give other orders (and
+// sometimes other answers). To compare with the reference run under another seed, build with
+// -DAVDRL_CAUSAL_MARK_ORDER=<that seed's order>, e.g. "Mark::kArrow,Mark::kTail,Mark::kCircle" for
+// PYTHONHASHSEED=3 (print list(set(['o--', '<--', '---'])) under the seed to see its order).
+#ifndef AVDRL_CAUSAL_MARK_ORDER
+#define AVDRL_CAUSAL_MARK_ORDER Mark::kCircle, Mark::kTail, Mark::kArrow
+#endif
+inline constexpr Mark kReferenceMarkOrder[3] = {AVDRL_CAUSAL_MARK_ORDER};
 
 class Pag {
  public:

@@ -9,7 +9,8 @@ avdrl_add_test(causal_reference_cases_test SOURCES reference_cases_test.cc
 avdrl_add_test(causal_py_set_test SOURCES py_set_test.cc
                DEPS avdrl_causal avdrl_causal_test_util avdrl_util)
 avdrl_add_test(causal_pag_test SOURCES pag_test.cc DEPS avdrl_causal)
-avdrl_add_test(causal_orientation_test SOURCES orientation_test.cc DEPS avdrl_causal)
+avdrl_add_test(causal_orientation_test SOURCES orientation_test.cc
+               DEPS avdrl_causal avdrl_causal_test_util avdrl_util)
 avdrl_add_test(causal_icd_test SOURCES icd_test.cc DEPS avdrl_causal avdrl_causal_test_util)
 avdrl_add_test(causal_ci_test_test SOURCES ci_test_test.cc DEPS avdrl_causal)
 avdrl_add_test(causal_correlation_test SOURCES correlation_test.cc DEPS avdrl_causal)

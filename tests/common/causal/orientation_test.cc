@@ -1,10 +1,17 @@
-// The orientation rules on causality-lab's own unit cases (unit_tests/graphical_models), plus small
-// cases for R0-R4.
+// The orientation rules on causality-lab's own unit cases (unit_tests/graphical_models), small cases
+// for R0-R4, and random PAGs of 9-16 nodes on which causality-lab's result, marks and the order of
+// every mark set, was recorded (data/rule_cases.txt).
 #include "common/causal/orientation.h"
 
+#include <string>
 #include <vector>
 
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "common/util/files.h"
 #include "gtest/gtest.h"
+#include "tests/common/causal/test_util.h"
 
 namespace avdrl::causal {
 namespace {
@@ -368,6 +375,100 @@ TEST(CausalMaximallyOrientTest, RunsToAFixpoint) {
   MaximallyOrient({1, 2, 3, 4}, SeparationSets(4), &pag);
   EXPECT_TRUE(pag.IsEdge(1, 2, t, a));
   EXPECT_TRUE(pag.IsEdge(2, 3, t, a));
+}
+
+std::vector<int> Ints(absl::string_view text) {
+  std::vector<int> out;
+  for (absl::string_view cell : absl::StrSplit(text, ' ', absl::SkipEmpty())) {
+    int v = 0;
+    if (absl::SimpleAtoi(cell, &v)) out.push_back(v);
+  }
+  return out;
+}
+
+std::string Join(const std::vector<int>& v) { return absl::StrJoin(v, " "); }
+
+// Replays data/rule_cases.txt: builds each recorded PAG with the reference's operations, runs the
+// recorded step and compares the marks, the iteration order of every mark set and of every
+// find_adjacent_nodes with causality-lab's.
+TEST(CausalRuleReplayTest, MarksAndSetOrdersEqualCausalityLabs) {
+  absl::StatusOr<std::string> text = ReadFile(testing::TestDataPath("rule_cases.txt"));
+  ASSERT_TRUE(text.ok()) << text.status();
+  const std::vector<std::string> lines = absl::StrSplit(*text, '\n', absl::SkipEmpty());
+  int cases = 0;
+  for (size_t i = 0; i < lines.size();) {
+    ASSERT_EQ(lines[i].rfind("CASE ", 0), 0u) << "line " << i + 1;
+    const std::string name = lines[i].substr(5);
+    int n = 0;
+    ASSERT_TRUE(absl::SimpleAtoi(lines[i + 1].substr(6), &n)) << name;
+    Pag pag = Pag::Complete(n, o);
+    SeparationSets sepsets(n);
+    for (absl::string_view op : absl::StrSplit(lines[i + 2].substr(4), ';', absl::SkipEmpty())) {
+      const std::vector<int> v = Ints(op.substr(1));
+      if (op[0] == 'd') pag.RemoveEdge(v[0], v[1]);
+      if (op[0] == 'm') pag.SetMark(v[0], v[1], static_cast<Mark>(v[2]));
+      if (op[0] == 's') sepsets.Set(v[0], v[1], std::vector<int>(v.begin() + 2, v.end()));
+    }
+    const std::string step = lines[i + 3].substr(5);
+    const bool expected_modified = lines[i + 4] == "MODIFIED 1";
+    bool modified = true;
+    if (step == "r0") {
+      OrientVStructures(sepsets, &pag);
+    } else if (step == "reset") {
+      pag.ResetMarks(o);
+    } else if (step == "fix1234") {
+      MaximallyOrient({1, 2, 3, 4}, sepsets, &pag);
+    } else if (step == "fix567") {
+      MaximallyOrient({5, 6, 7}, sepsets, &pag);
+    } else if (step == "fix8910") {
+      MaximallyOrient({8, 9, 10}, sepsets, &pag);
+    } else {
+      int rule = 0;
+      ASSERT_TRUE(absl::SimpleAtoi(step.substr(1), &rule)) << name;
+      switch (rule) {
+        case 1: modified = OrientRule1(&pag); break;
+        case 2: modified = OrientRule2(&pag); break;
+        case 3: modified = OrientRule3(&pag); break;
+        case 4: modified = OrientRule4(sepsets, &pag); break;
+        case 5: modified = OrientRule5(&pag); break;
+        case 6: modified = OrientRule6(&pag); break;
+        case 7: modified = OrientRule7(&pag); break;
+        case 8: modified = OrientRule8(&pag); break;
+        case 9: modified = OrientRule9(&pag); break;
+        case 10: modified = OrientRule10(&pag); break;
+        default: FAIL() << name << ": step " << step;
+      }
+    }
+    EXPECT_EQ(modified, expected_modified) << name << " " << step;
+    ASSERT_EQ(lines[i + 5], "PAG");
+    size_t at = i + 6;
+    for (int r = 0; r < n; ++r, ++at) {
+      std::string row;
+      for (int c = 0; c < n; ++c) row += static_cast<char>('0' + static_cast<int>(pag.MarkAt(r, c)));
+      EXPECT_EQ(row, lines[at]) << name << " " << step << ": marks of row " << r;
+    }
+    ASSERT_EQ(lines[at++], "SETS");
+    for (int v = 0; v < n; ++v, ++at) {
+      const std::vector<std::string> parts = absl::StrSplit(lines[at], '|');
+      ASSERT_EQ(parts.size(), 3u) << name;
+      const Mark marks[3] = {o, a, t};
+      for (int m = 0; m < 3; ++m) {
+        EXPECT_EQ(Join(pag.MarkSet(v, marks[m]).Elements()), Join(Ints(parts[m])))
+            << name << " " << step << ": node " << v << ", mark " << static_cast<int>(marks[m]);
+      }
+    }
+    ASSERT_EQ(lines[at].rfind("ADJ ", 0), 0u) << name;
+    const std::vector<std::string> adjacent = absl::StrSplit(lines[at].substr(4), '|');
+    ASSERT_EQ(static_cast<int>(adjacent.size()), n) << name;
+    for (int v = 0; v < n; ++v) {
+      EXPECT_EQ(Join(pag.AdjacentSet(v).Elements()), Join(Ints(adjacent[v])))
+          << name << ": find_adjacent_nodes(" << v << ")";
+    }
+    ASSERT_EQ(lines[at + 1], "END") << name;
+    i = at + 2;
+    ++cases;
+  }
+  EXPECT_GE(cases, 20);
 }
 
 }  // namespace

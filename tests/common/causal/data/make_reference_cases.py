@@ -12,12 +12,14 @@ Environment:
                         matrix (icd_corr, CORR) or the series (tsicd_corr: the unrolled window's
                         Pearson correlation and its sample count), which keeps large cases small;
   KEEP_RAW=K            with COMPACT=1, still store the first K attention and K TS cases raw.
+  CASE_TIMEOUT=S        skip (and name on stderr) a case on which the reference runs longer than S
+                        seconds; the random draws of later cases do not change.
 
 The script re-runs itself with PYTHONHASHSEED=0: causality-lab keeps its three edge-mark names in
 a Python set of strings, whose order (and so the order in which a node's neighbours are collected)
 follows the per-process string hash seed. Seed 0 makes the reference's answer well defined.
 """
-import sys, random, os
+import sys, random, os, signal
 if os.environ.get('PYTHONHASHSEED') != '0':
     os.execve(sys.executable, [sys.executable] + sys.argv, dict(os.environ, PYTHONHASHSEED='0'))
 SIZE = os.environ.get('SIZE', 'small')
@@ -37,6 +39,28 @@ from causal_discovery_algs import LearnStructICD
 from causal_discovery_algs.ts_icd import LearnStructTSICD
 
 def fmt(x): return repr(float(x))
+
+CASE_TIMEOUT = int(os.environ.get('CASE_TIMEOUT', '0'))
+
+class CaseTimeout(Exception): pass
+
+def _on_alarm(signum, frame): raise CaseTimeout()
+
+def learn(name, learner):
+    """Runs the learner; False (case skipped) when it takes longer than CASE_TIMEOUT."""
+    if CASE_TIMEOUT <= 0:
+        learner.learn_structure()
+        return True
+    signal.signal(signal.SIGALRM, _on_alarm)
+    signal.alarm(CASE_TIMEOUT)
+    try:
+        learner.learn_structure()
+        return True
+    except CaseTimeout:
+        sys.stderr.write(f'{name}: skipped after {CASE_TIMEOUT} s\n')
+        return False
+    finally:
+        signal.alarm(0)
 
 def random_dag(rng, n_total, p_edge):
     order = list(range(n_total)); rng.shuffle(order)
@@ -119,7 +143,7 @@ def main(out_path, seed, n_oracle, n_data, n_attention, n_ts):
             ci = DSep(dag, count_tests=True, use_cache=True)
             sel = rng.random() < 0.7
             icd = LearnStructICD(set(range(k)), ci, is_selection_bias=sel)
-            icd.learn_structure()
+            if not learn(f'oracle{c}', icd): continue
             emit(f, f'oracle{c}', 'icd_oracle',
                  [f'NODES {k}', f'SELECTION {int(sel)}', f'DAG {n_total} ' + ' '.join(f'{p} {q}' for p, q in edges)],
                  [], ci.test_counter, icd.graph.get_adj_mat())
@@ -134,7 +158,7 @@ def main(out_path, seed, n_oracle, n_data, n_attention, n_ts):
             ci = CondIndepParCorr(threshold=alpha, dataset=X, count_tests=True, use_cache=True)
             R = ci.correlation_matrix
             icd = LearnStructICD(set(range(k)), ci)
-            icd.learn_structure()
+            if not learn(f'data{c}', icd): continue
             emit(f, f'data{c}', 'icd_corr', [f'NODES {k}', f'N {n}', f'ALPHA {fmt(alpha)}', 'CORR'],
                  [' '.join(fmt(v) for v in row) for row in R], ci.test_counter, icd.graph.get_adj_mat())
         for c in range(n_attention):
@@ -157,7 +181,7 @@ def main(out_path, seed, n_oracle, n_data, n_attention, n_ts):
                                   count_tests=True, use_cache=True)
             ci.correlation_matrix = R
             icd = LearnStructICD(set(range(k)), ci)
-            icd.learn_structure()
+            if not learn(f'attention{c}', icd): continue
             if COMPACT and c >= KEEP_RAW:
                 header, lines = 'CORR', [' '.join(fmt(v) for v in row) for row in R]
             else:
@@ -190,7 +214,7 @@ def main(out_path, seed, n_oracle, n_data, n_attention, n_ts):
             unrolled, _, nodes_list = unroll_temporal_data(X, list(range(d)), w, reverse_temporal_order=True)
             ci = CondIndepParCorr(threshold=alpha, dataset=unrolled, count_tests=True, use_cache=True)
             ts = LearnStructTSICD(nodes_list, ci)
-            ts.learn_structure()
+            if not learn(f'ts{c}', ts): continue
             if COMPACT and c >= KEEP_RAW:
                 emit(f, f'ts{c}', 'tsicd_corr',
                      [f'VARS {d}', f'WINDOW {w}', f'N {unrolled.shape[0]}', f'ALPHA {fmt(alpha)}', 'CORR'],
