@@ -17,9 +17,8 @@ add_test(NAME evaluator_cli_test
                  $<TARGET_FILE:evaluator_fixture>)
 set_tests_properties(evaluator_cli_test PROPERTIES LABELS evaluator TIMEOUT 300)
 
-# Against the real learner: off until avdrl-learner links and the test has been run against it
-# (AVDRL_EVALUATOR_LIVE_LEARNER_TEST=ON turns it on).
-option(AVDRL_EVALUATOR_LIVE_LEARNER_TEST "Run the evaluator against a live avdrl-learner" OFF)
+# Against the real learner (a few seconds; -DAVDRL_EVALUATOR_LIVE_LEARNER_TEST=OFF leaves it out).
+option(AVDRL_EVALUATOR_LIVE_LEARNER_TEST "Run the evaluator against a live avdrl-learner" ON)
 if(AVDRL_EVALUATOR_LIVE_LEARNER_TEST AND TARGET avdrl-learner)
   add_test(NAME evaluator_live_learner_test
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/live_learner_test.sh $<TARGET_FILE:avdrl-learner>

@@ -28,15 +28,19 @@ sim { lanes_count: 3 vehicles_count: 15 simulation_frequency_hz: 15 policy_frequ
       duration_s: 4 offroad_terminal: true }
 model { architecture: ARCH_EGO_ATTENTION attention_heads: 2 feature_size: 16
         embedding_hidden_size: 16 head_hidden_layers: 1 head_hidden_size: 16 }
-train { seed: 1 num_envs: 2 steps_per_env: 16 total_env_steps: 100000 }
+train { seed: 1 num_envs: 2 steps_per_env: 64 total_env_steps: 100000 }
 CFG
 "$LEARNER" --config "$T/run.pbtxt" --run-dir "$T/run" --control-bind "$CONTROL" \
   --trajectory-bind "tcp://127.0.0.1:${PORTS[1]}" --weights-bind "tcp://127.0.0.1:${PORTS[2]}" \
   > "$T/learner.log" 2>&1 &
 LPID=$!
 
-# Before any checkpoint the learner answers NOT_FOUND (or is still starting: deadline).
-for _ in $(seq 100); do grep -q "listening" "$T/learner.log" && break; sleep 0.1; done
+# Wait until it listens, ask it for a checkpoint (SIGUSR1), and pull until it is there.
+for _ in $(seq 300); do
+  grep -q "listening" "$T/learner.log" && break
+  kill -0 "$LPID" 2> /dev/null || fail "the learner exited"
+  sleep 0.1
+done
 grep -q "listening" "$T/learner.log" || fail "the learner did not start"
 kill -USR1 "$LPID"
 ok=0
