@@ -3,6 +3,10 @@
 #include <cmath>
 #include <filesystem>
 #include <string>
+#include <system_error>
+#include <vector>
+
+#include <unistd.h>
 
 #include "common/nn/init.h"
 #include "common/nn/model_spec.h"
@@ -13,9 +17,24 @@
 namespace avdrl::rl {
 namespace {
 
+// Deletes the folders the tests made when the test program exits.
+struct CreatedDirs {
+  std::vector<std::string> dirs;
+  ~CreatedDirs() {
+    std::error_code ec;
+    for (const std::string& d : dirs) std::filesystem::remove_all(d, ec);
+  }
+};
+CreatedDirs& Created() {
+  static CreatedDirs created;
+  return created;
+}
+
 std::string TempDir(const std::string& name) {
-  const std::string dir = ::testing::TempDir() + "/avdrl_ckpt_" + name;
+  // The process id keeps concurrent test runs (ctest -j, several build folders) apart.
+  const std::string dir = ::testing::TempDir() + "/avdrl_ckpt_" + std::to_string(getpid()) + "_" + name;
   std::filesystem::remove_all(dir);
+  Created().dirs.push_back(dir);
   std::filesystem::create_directories(dir);
   return dir;
 }

@@ -4,6 +4,10 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <system_error>
+#include <vector>
+
+#include <unistd.h>
 
 #include "common/rl/checkpoint.h"
 #include "common/rl/config.h"
@@ -19,9 +23,24 @@ std::shared_ptr<spdlog::logger> QuietLog() {
   return std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
 }
 
+// Deletes the folders the tests made when the test program exits.
+struct CreatedDirs {
+  std::vector<std::string> dirs;
+  ~CreatedDirs() {
+    std::error_code ec;
+    for (const std::string& d : dirs) std::filesystem::remove_all(d, ec);
+  }
+};
+CreatedDirs& Created() {
+  static CreatedDirs created;
+  return created;
+}
+
 std::string RunDir(const std::string& name) {
-  const std::string dir = ::testing::TempDir() + "/avdrl_trainer_" + name;
+  // The process id keeps concurrent test runs (ctest -j, several build folders) apart.
+  const std::string dir = ::testing::TempDir() + "/avdrl_trainer_" + std::to_string(getpid()) + "_" + name;
   std::filesystem::remove_all(dir);
+  Created().dirs.push_back(dir);
   return dir;
 }
 
