@@ -1,6 +1,7 @@
 #include "common/util/files.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -43,6 +44,11 @@ absl::Status WriteFileAtomic(const std::string& path, absl::string_view contents
   std::string tmp = (dir / absl::StrCat(".", target.filename().string(), ".tmpXXXXXX")).string();
   const int fd = mkstemp(tmp.data());
   if (fd < 0) return ErrnoError("cannot create a temporary file for", path);
+  // mkstemp creates the file 0600; give it the mode an ordinary file gets (0666 less the umask),
+  // so that checkpoints and reports are readable by others as usual.
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  ::fchmod(fd, 0666 & ~mask);
   size_t written = 0;
   while (written < contents.size()) {
     const ssize_t n = ::write(fd, contents.data() + written, contents.size() - written);

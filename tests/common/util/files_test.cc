@@ -1,5 +1,7 @@
 #include "common/util/files.h"
 
+#include <sys/stat.h>
+
 #include <filesystem>
 
 #include "common/util/proto_io.h"
@@ -29,6 +31,17 @@ TEST(Files, AtomicWriteReplacesTheWholeFileAndLeavesNoTemporaries) {
     ++entries;
   }
   EXPECT_EQ(entries, 1);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Files, AtomicWriteGivesTheUsualFileMode) {
+  const std::string dir = TempDir();
+  const mode_t mask = ::umask(022);
+  ASSERT_TRUE(WriteFileAtomic(dir + "/m.txt", "x").ok());
+  ::umask(mask);
+  struct stat st;
+  ASSERT_EQ(::stat((dir + "/m.txt").c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0644u);  // not mkstemp's 0600
   std::filesystem::remove_all(dir);
 }
 
