@@ -31,6 +31,8 @@ constexpr char kZapEndpoint[] = "inproc://zeromq.zap.01";
 constexpr char kZapVersion[] = "1.0";
 // How long the security thread's poll waits: bounds the delay of shutdown and of new monitors.
 constexpr std::chrono::milliseconds kPoll{50};
+// Monitor events handled per monitor per loop iteration.
+constexpr int kMonitorBurst = 64;
 // libzmq's draft option ZMQ_ZAP_ENFORCE_DOMAIN (zmq.h, ZMQ_BUILD_DRAFT_API): when the library
 // knows it, a missing ZAP handler refuses clients instead of letting them in.
 constexpr int kZapEnforceDomain = 93;
@@ -420,9 +422,17 @@ void CurveServer::HandleZap() {
 }
 
 bool CurveServer::HandleMonitor(zmq::socket_t& monitor) {
-  zmq::message_t event, endpoint;
-  if (!TryRecv(monitor, &event)) return true;
-  if (event.more()) TryRecv(monitor, &endpoint);
+  // Drained in bursts: libzmq's I/O thread blocks once a monitor's queue (1000 events) is full.
+  for (int k = 0; k < kMonitorBurst; ++k) {
+    zmq::message_t event, endpoint;
+    if (!TryRecv(monitor, &event)) return true;
+    if (event.more()) TryRecv(monitor, &endpoint);
+    if (!HandleMonitorEvent(event, endpoint)) return false;
+  }
+  return true;
+}
+
+bool CurveServer::HandleMonitorEvent(const zmq::message_t& event, const zmq::message_t& endpoint) {
   if (event.size() < 6) return true;
   uint16_t id = 0;
   uint32_t value = 0;

@@ -97,8 +97,10 @@ class CurveServer {
   // `context` must outlive the server.
   static absl::StatusOr<std::unique_ptr<CurveServer>> Start(zmq::context_t* context, Options options);
 
-  // Stops the thread. REQUIRES: every socket passed to Setup is closed (a CURVE server socket whose
-  // ZAP handler is gone would let any client in: libzmq then skips authentication).
+  // Stops the thread. REQUIRES: every socket passed to Setup is closed: libzmq blocks its I/O thread
+  // on a socket monitor nobody reads, and a CURVE server socket without its ZAP handler may let
+  // clients in unauthenticated (Setup also sets the draft ZMQ_ZAP_ENFORCE_DOMAIN, which Debian 12's
+  // libzmq accepts and which refuses them instead, but do not rely on it).
   ~CurveServer();
 
   // Makes `socket` a CURVE server in the ZAP domain and attaches a handshake monitor. Call before
@@ -116,6 +118,7 @@ class CurveServer {
   void HandleZap();
   // False once the monitored socket is closed.
   bool HandleMonitor(zmq::socket_t& monitor);
+  bool HandleMonitorEvent(const zmq::message_t& event, const zmq::message_t& endpoint);
   bool ShouldLog(const std::string& key);
 
   zmq::context_t* const context_;
