@@ -20,12 +20,12 @@
 #include "common/rl/imitation.h"
 #include "common/rl/ppo.h"
 #include "common/rl/rollout.h"
+#include "common/rl/run_start.h"
 #include "common/rl/seeds.h"
 #include "common/rl/trainer.h"
 #include "common/service/endpoint.h"
 #include "common/sim/params.h"
 #include "common/util/proto_io.h"
-#include "google/protobuf/util/message_differencer.h"
 #include "learner/learner_server.h"
 #include "learner/learner_state.h"
 #include "learner/status_client.h"
@@ -35,7 +35,6 @@ namespace {
 
 using namespace std::chrono_literals;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr char kConfigName[] = "config.pbtxt";
 constexpr char kMetricsName[] = "metrics.csv";
 constexpr char kCheckpointsDir[] = "checkpoints";
 // How long the training thread waits for events before looking at the clock again.
@@ -60,25 +59,6 @@ const std::vector<std::string>& ServiceColumns() {
     return c;
   }();
   return cols;
-}
-
-std::string FormatValue(double v) {
-  if (std::isnan(v)) return "nan";
-  return absl::StrFormat("%.9g", v);
-}
-
-// Two configs describe the same run when they differ at most in the length of training and the
-// checkpointing cadence, or in the service sections (addresses, lag, chunking).
-bool SameRun(const proto::RunConfig& a, const proto::RunConfig& b) {
-  proto::RunConfig x = a, y = b;
-  for (proto::RunConfig* c : {&x, &y}) {
-    c->mutable_train()->clear_total_env_steps();
-    c->mutable_train()->clear_checkpoint_every_updates();
-    c->mutable_train()->clear_keep_checkpoints();
-    c->clear_learner();
-    c->clear_actor();
-  }
-  return google::protobuf::util::MessageDifferencer::Equivalent(x, y);
 }
 
 sim::EpisodeStats ToStats(const proto::EpisodeSummary& s) {
@@ -191,67 +171,20 @@ absl::Status Learner::Start() {
   if (absl::StatusOr<sim::SimParams> p = sim::SimParams::FromProto(config_.sim()); !p.ok()) {
     return p.status();
   }
-  std::error_code ec;
-  std::filesystem::create_directories(options_.run_dir, ec);
-  if (ec) {
-    return absl::InternalError(
-        absl::StrCat("cannot create run dir '", options_.run_dir, "': ", ec.message()));
-  }
-  const bool has_checkpoint = std::filesystem::exists(store_.LatestPath());
-  const nn::AdamOptions ppo_adam = rl::PpoOptions::FromProto(config_.ppo()).adam;
-  const nn::AdamOptions imitation_adam = rl::ImitationOptions::FromProto(config_.imitation()).adam;
-  if (options_.resume) {
-    if (!has_checkpoint) {
-      return absl::NotFoundError(absl::StrCat("--resume: no checkpoint at ", store_.LatestPath()));
-    }
-    absl::StatusOr<proto::Checkpoint> ckpt = rl::ReadCheckpoint(store_.LatestPath());
-    if (!ckpt.ok()) return ckpt.status();
-    if (!SameRun(ckpt->config(), config_)) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "--resume: the config differs from the run's (", options_.run_dir, "/", kConfigName,
-          ") in more than train.total_env_steps / checkpoint_every_updates / keep_checkpoints "
-          "and the learner/actor sections"));
-    }
-    if (ckpt->spec().SerializeAsString() != spec_.SerializeAsString()) {
-      return absl::InvalidArgumentError("--resume: the checkpoint's model spec is not the config's");
-    }
-    const bool imitation = ckpt->counters().phase() == proto::PHASE_IMITATION;
-    train_state_ = rl::RestoreTrainingState(*ckpt, imitation ? imitation_adam : ppo_adam);
-    if (ckpt->has_expert()) expert_ = ckpt->expert();
+  absl::StatusOr<rl::RunStart> start =
+      rl::StartRun(config_, spec_, options_.run_dir, store_, options_.resume);
+  if (!start.ok()) return start.status();
+  train_state_ = std::move(start->state);
+  expert_ = std::move(start->expert);
+  if (start->resumed) {
     last_checkpoint_version_ = train_state_.counters.policy_version();
     last_checkpoint_path_ = store_.LatestPath();
     log_->info("resumed {} at policy version {} ({} PPO env steps, {} imitation env steps)",
                store_.LatestPath(), train_state_.counters.policy_version(),
                train_state_.counters.env_steps(), train_state_.counters.imitation_env_steps());
-  } else {
-    if (has_checkpoint) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "run dir '", options_.run_dir, "' already holds a run (", store_.LatestPath(),
-          "); pass --resume to continue it or choose another --run-dir"));
-    }
-    train_state_.params = nn::InitialParameters(spec_, rl::InitSeed(train.seed()));
-    const bool imitation = train.imitation_env_steps() > 0;
-    train_state_.adam = nn::Adam(net_->num_params(), imitation ? imitation_adam : ppo_adam);
-    train_state_.counters.set_phase(imitation ? proto::PHASE_IMITATION : proto::PHASE_PPO);
-    train_state_.learner_rng = sim::Rng(rl::LearnerSeed(train.seed()));
-    // The actors own the action-noise streams; these are their initial states (a checkpoint of
-    // the learner can also be resumed by avdrl-train).
-    for (int i = 0; i < train.num_envs(); ++i) {
-      train_state_.noise_rngs.emplace_back(rl::ActionNoiseSeed(train.seed(), i));
-    }
-    if (absl::Status s = WriteTextProtoFile(absl::StrCat(options_.run_dir, "/", kConfigName), config_);
-        !s.ok()) {
-      return s;
-    }
   }
-  if (train_state_.counters.phase() == proto::PHASE_IMITATION && !expert_.has_value()) {
-    absl::StatusOr<proto::ModelWeights> expert = rl::ReadExpertModel(train.expert_checkpoint());
-    if (!expert.ok()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("train.expert_checkpoint: ", expert.status().message()));
-    }
-    expert_ = *expert;
-  }
+  // The actors own the action-noise streams: the checkpoint's copies are their initial states
+  // (so that avdrl-train can resume a learner's run).
   ppo_ = std::make_unique<rl::PpoUpdater>(&*net_, rl::PpoOptions::FromProto(config_.ppo()));
   imitation_ = std::make_unique<rl::ImitationUpdater>(
       &*net_, rl::ImitationOptions::FromProto(config_.imitation()));
@@ -633,7 +566,7 @@ absl::Status Learner::WriteMetrics(std::map<std::string, double> row) {
   std::vector<std::string> cells;
   for (const std::string& col : LearnerMetricsColumns()) {
     auto it = row.find(col);
-    cells.push_back(FormatValue(it == row.end() ? kNaN : it->second));
+    cells.push_back(rl::FormatMetricValue(it == row.end() ? kNaN : it->second));
   }
   metrics_ << absl::StrJoin(cells, ",") << "\n";
   metrics_.flush();
@@ -708,7 +641,7 @@ void Learner::MaybeProgress() {
       PhaseName(train_state_.counters.phase()), train_state_.counters.policy_version(), done, target,
       100.0 * done / std::max<int64_t>(target, 1), steps_per_s_,
       std::isnan(eta) ? std::string("-") : absl::StrFormat("%.0f s", eta), window_.MeanReturn(),
-      window_.CrashRate(), FormatValue(get("lag_min")), get("lag_mean"), FormatValue(get("lag_max")),
+      window_.CrashRate(), rl::FormatMetricValue(get("lag_min")), get("lag_mean"), rl::FormatMetricValue(get("lag_max")),
       alive);
 }
 

@@ -11,6 +11,7 @@ avdrl_add_library(avdrl_rl
     parallel.cc
     ppo.cc
     rollout.cc
+    run_start.cc
     trainer.cc
   PUBLIC_DEPS
     avdrl_nn

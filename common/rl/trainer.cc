@@ -19,17 +19,16 @@
 #include "common/rl/collector.h"
 #include "common/rl/imitation.h"
 #include "common/rl/ppo.h"
+#include "common/rl/run_start.h"
 #include "common/rl/seeds.h"
 #include "common/rl/vector_env.h"
 #include "common/sim/params.h"
 #include "common/util/proto_io.h"
-#include "google/protobuf/util/message_differencer.h"
 
 namespace avdrl::rl {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr char kConfigName[] = "config.pbtxt";
 constexpr char kMetricsName[] = "metrics.csv";
 constexpr char kCheckpointsDir[] = "checkpoints";
 
@@ -60,21 +59,6 @@ struct MetricsRow {
             speed_mean100_mps, distance_mean100_m, log_std_mean};
   }
 };
-
-std::string FormatValue(double v) {
-  if (std::isnan(v)) return "nan";
-  return absl::StrFormat("%.9g", v);
-}
-
-bool SameRun(const proto::RunConfig& a, const proto::RunConfig& b) {
-  proto::RunConfig x = a, y = b;
-  for (proto::RunConfig* c : {&x, &y}) {
-    c->mutable_train()->clear_total_env_steps();
-    c->mutable_train()->clear_checkpoint_every_updates();
-    c->mutable_train()->clear_keep_checkpoints();
-  }
-  return google::protobuf::util::MessageDifferencer::Equivalent(x, y);
-}
 
 // Everything one training process holds. Built by Start, driven by Run.
 class Training {
@@ -132,65 +116,18 @@ absl::Status Training::Start() {
   if (!sim_params.ok()) return sim_params.status();
   sim_params_.emplace(*sim_params);
 
-  std::error_code ec;
-  std::filesystem::create_directories(options_.run_dir, ec);
-  if (ec) {
-    return absl::InternalError(absl::StrCat("cannot create run dir '", options_.run_dir, "': ", ec.message()));
-  }
-  const bool has_checkpoint = std::filesystem::exists(store_.LatestPath());
-  const nn::AdamOptions adam_options = PpoOptions::FromProto(config_.ppo()).adam;
+  absl::StatusOr<RunStart> start = StartRun(config_, spec_, options_.run_dir, store_, options_.resume);
+  if (!start.ok()) return start.status();
+  state_ = std::move(start->state);
+  expert_ = std::move(start->expert);
   uint64_t env_seed_base = EnvSeedBase(train.seed());
-  if (options_.resume) {
-    if (!has_checkpoint) {
-      return absl::NotFoundError(absl::StrCat("--resume: no checkpoint at ", store_.LatestPath()));
-    }
-    absl::StatusOr<proto::Checkpoint> ckpt = ReadCheckpoint(store_.LatestPath());
-    if (!ckpt.ok()) return ckpt.status();
-    if (!SameRun(ckpt->config(), config_)) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "--resume: the config differs from the run's (", options_.run_dir, "/", kConfigName,
-          ") in more than train.total_env_steps / checkpoint_every_updates / keep_checkpoints"));
-    }
-    if (ckpt->spec().SerializeAsString() != spec_.SerializeAsString()) {
-      return absl::InvalidArgumentError("--resume: the checkpoint's model spec is not the config's");
-    }
-    if (ckpt->rng().action_noise_size() != train.num_envs()) {
-      return absl::InvalidArgumentError("--resume: the checkpoint has a different number of envs");
-    }
-    const bool imitation_phase = ckpt->counters().phase() == proto::PHASE_IMITATION;
-    state_ = RestoreTrainingState(
-        *ckpt, imitation_phase ? ImitationOptions::FromProto(config_.imitation()).adam : adam_options);
-    if (ckpt->has_expert()) expert_ = ckpt->expert();
+  if (start->resumed) {
+    // Episode states are not checkpointed: the env copies restart from a fresh seed base.
     env_seed_base = ResumeEnvSeedBase(train.seed(), state_.counters.policy_version());
     last_checkpoint_version_ = state_.counters.policy_version();
     log_->info("resumed {} at policy version {} ({} PPO env steps, {} imitation env steps)",
                store_.LatestPath(), state_.counters.policy_version(), state_.counters.env_steps(),
                state_.counters.imitation_env_steps());
-  } else {
-    if (has_checkpoint) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "run dir '", options_.run_dir, "' already holds a run (", store_.LatestPath(),
-          "); pass --resume to continue it or choose another --run-dir"));
-    }
-    state_.params = nn::InitialParameters(spec_, InitSeed(train.seed()));
-    const bool imitation = train.imitation_env_steps() > 0;
-    state_.adam = nn::Adam(
-        net_->num_params(),
-        imitation ? ImitationOptions::FromProto(config_.imitation()).adam : adam_options);
-    state_.counters.set_phase(imitation ? proto::PHASE_IMITATION : proto::PHASE_PPO);
-    state_.learner_rng = sim::Rng(LearnerSeed(train.seed()));
-    for (int i = 0; i < train.num_envs(); ++i) state_.noise_rngs.emplace_back(ActionNoiseSeed(train.seed(), i));
-    if (absl::Status s = WriteTextProtoFile(absl::StrCat(options_.run_dir, "/", kConfigName), config_);
-        !s.ok()) {
-      return s;
-    }
-  }
-  if (state_.counters.phase() == proto::PHASE_IMITATION && !expert_.has_value()) {
-    absl::StatusOr<proto::ModelWeights> expert = ReadExpertModel(train.expert_checkpoint());
-    if (!expert.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat("train.expert_checkpoint: ", expert.status().message()));
-    }
-    expert_ = *expert;
   }
   if (expert_.has_value()) {
     absl::StatusOr<nn::PolicyNet<float>> en = nn::PolicyNet<float>::Create(expert_->spec());
@@ -241,7 +178,7 @@ void Training::AddEpisodes(MetricsRow* row) {
 
 absl::Status Training::WriteMetrics(const MetricsRow& row) {
   std::vector<std::string> cells;
-  for (double v : row.Values()) cells.push_back(FormatValue(v));
+  for (double v : row.Values()) cells.push_back(FormatMetricValue(v));
   metrics_ << absl::StrJoin(cells, ",") << "\n";
   metrics_.flush();
   if (!metrics_) return absl::InternalError("writing metrics.csv failed");

@@ -1,0 +1,99 @@
+#include "common/rl/run_start.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/nn/init.h"
+#include "common/rl/imitation.h"
+#include "common/rl/ppo.h"
+#include "common/rl/seeds.h"
+#include "common/util/proto_io.h"
+#include "google/protobuf/util/message_differencer.h"
+
+namespace avdrl::rl {
+
+bool SameRun(const proto::RunConfig& a, const proto::RunConfig& b) {
+  proto::RunConfig x = a, y = b;
+  for (proto::RunConfig* c : {&x, &y}) {
+    c->mutable_train()->clear_total_env_steps();
+    c->mutable_train()->clear_checkpoint_every_updates();
+    c->mutable_train()->clear_keep_checkpoints();
+    c->clear_learner();
+    c->clear_actor();
+  }
+  return google::protobuf::util::MessageDifferencer::Equivalent(x, y);
+}
+
+std::string FormatMetricValue(double v) {
+  if (std::isnan(v)) return "nan";
+  return absl::StrFormat("%.9g", v);
+}
+
+absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::ModelSpec& spec,
+                                  const std::string& run_dir, const CheckpointStore& store,
+                                  bool resume) {
+  const proto::TrainConfig& train = config.train();
+  std::error_code ec;
+  std::filesystem::create_directories(run_dir, ec);
+  if (ec) {
+    return absl::InternalError(absl::StrCat("cannot create run dir '", run_dir, "': ", ec.message()));
+  }
+  const bool has_checkpoint = std::filesystem::exists(store.LatestPath());
+  const nn::AdamOptions ppo_adam = PpoOptions::FromProto(config.ppo()).adam;
+  const nn::AdamOptions imitation_adam = ImitationOptions::FromProto(config.imitation()).adam;
+  RunStart start;
+  if (resume) {
+    if (!has_checkpoint) {
+      return absl::NotFoundError(absl::StrCat("--resume: no checkpoint at ", store.LatestPath()));
+    }
+    absl::StatusOr<proto::Checkpoint> ckpt = ReadCheckpoint(store.LatestPath());
+    if (!ckpt.ok()) return ckpt.status();
+    if (!SameRun(ckpt->config(), config)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "--resume: the config differs from the run's (", run_dir, "/", kRunConfigName,
+          ") in more than train.total_env_steps / checkpoint_every_updates / keep_checkpoints "
+          "and the learner/actor sections"));
+    }
+    if (ckpt->spec().SerializeAsString() != spec.SerializeAsString()) {
+      return absl::InvalidArgumentError("--resume: the checkpoint's model spec is not the config's");
+    }
+    if (ckpt->rng().action_noise_size() != train.num_envs()) {
+      return absl::InvalidArgumentError("--resume: the checkpoint has a different number of envs");
+    }
+    const bool imitation = ckpt->counters().phase() == proto::PHASE_IMITATION;
+    start.state = RestoreTrainingState(*ckpt, imitation ? imitation_adam : ppo_adam);
+    if (ckpt->has_expert()) start.expert = ckpt->expert();
+    start.resumed = true;
+  } else {
+    if (has_checkpoint) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "run dir '", run_dir, "' already holds a run (", store.LatestPath(),
+          "); pass --resume to continue it or choose another --run-dir"));
+    }
+    start.state.params = nn::InitialParameters(spec, InitSeed(train.seed()));
+    const bool imitation = train.imitation_env_steps() > 0;
+    start.state.adam = nn::Adam(spec.parameter_count(), imitation ? imitation_adam : ppo_adam);
+    start.state.counters.set_phase(imitation ? proto::PHASE_IMITATION : proto::PHASE_PPO);
+    start.state.learner_rng = sim::Rng(LearnerSeed(train.seed()));
+    for (int i = 0; i < train.num_envs(); ++i) {
+      start.state.noise_rngs.emplace_back(ActionNoiseSeed(train.seed(), i));
+    }
+    if (absl::Status s = WriteTextProtoFile(absl::StrCat(run_dir, "/", kRunConfigName), config);
+        !s.ok()) {
+      return s;
+    }
+  }
+  if (start.state.counters.phase() == proto::PHASE_IMITATION && !start.expert.has_value()) {
+    absl::StatusOr<proto::ModelWeights> expert = ReadExpertModel(train.expert_checkpoint());
+    if (!expert.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("train.expert_checkpoint: ", expert.status().message()));
+    }
+    start.expert = *expert;
+  }
+  return start;
+}
+
+}  // namespace avdrl::rl
