@@ -9,6 +9,7 @@
 #include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <optional>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
@@ -33,6 +34,8 @@ constexpr char kZapVersion[] = "1.0";
 constexpr std::chrono::milliseconds kPoll{50};
 // Monitor events handled per monitor per loop iteration.
 constexpr int kMonitorBurst = 64;
+// How long a stopping server waits for its monitored sockets to be destroyed (their linger).
+constexpr std::chrono::seconds kStopWait{10};
 // libzmq's draft option ZMQ_ZAP_ENFORCE_DOMAIN (zmq.h, ZMQ_BUILD_DRAFT_API): when the library
 // knows it, a missing ZAP handler refuses clients instead of letting them in.
 constexpr int kZapEnforceDomain = 93;
@@ -455,12 +458,18 @@ bool CurveServer::HandleMonitorEvent(const zmq::message_t& event, const zmq::mes
 
 void CurveServer::Run() {
   std::vector<std::unique_ptr<zmq::socket_t>> monitors;
-  while (!stop_) {
+  std::optional<Clock::time_point> stop_deadline;
+  while (true) {
     {
       std::lock_guard<std::mutex> lock(mu_);
       for (auto& m : new_monitors_) monitors.push_back(std::move(m));
       new_monitors_.clear();
     }
+    // Stopping: keep reading until every monitored socket is gone. libzmq's reaper sends a
+    // socket's last monitor event when it destroys it (after its linger), and blocks on a monitor
+    // nobody reads, which would hang the context's termination.
+    if (stop_ && !stop_deadline) stop_deadline = Clock::now() + kStopWait;
+    if (stop_deadline && (monitors.empty() || Clock::now() > *stop_deadline)) break;
     std::vector<zmq::pollitem_t> items;
     items.push_back({zap_->handle(), 0, ZMQ_POLLIN, 0});
     for (auto& m : monitors) items.push_back({m->handle(), 0, ZMQ_POLLIN, 0});
@@ -475,6 +484,9 @@ void CurveServer::Run() {
       live.push_back(std::move(monitors[i]));
     }
     monitors = std::move(live);
+  }
+  if (!monitors.empty()) {
+    spdlog::warn("curve: {} monitored socket(s) still open when the ZAP handler stopped", monitors.size());
   }
   for (auto& m : monitors) m->close();
 }

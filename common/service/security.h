@@ -97,10 +97,12 @@ class CurveServer {
   // `context` must outlive the server.
   static absl::StatusOr<std::unique_ptr<CurveServer>> Start(zmq::context_t* context, Options options);
 
-  // Stops the thread. REQUIRES: every socket passed to Setup is closed: libzmq blocks its I/O thread
-  // on a socket monitor nobody reads, and a CURVE server socket without its ZAP handler may let
-  // clients in unauthenticated (Setup also sets the draft ZMQ_ZAP_ENFORCE_DOMAIN, which Debian 12's
-  // libzmq accepts and which refuses them instead, but do not rely on it).
+  // Stops the thread, once the monitors of the sockets passed to Setup have reported their sockets'
+  // end (at most 10 s: libzmq destroys a closed socket after its linger, and blocks on a monitor
+  // nobody reads). REQUIRES: every socket passed to Setup is closed; a CURVE server socket without
+  // its ZAP handler may let clients in unauthenticated (Setup also sets the draft
+  // ZMQ_ZAP_ENFORCE_DOMAIN, which Debian 12's libzmq accepts and which refuses them instead, but do
+  // not rely on it).
   ~CurveServer();
 
   // Makes `socket` a CURVE server in the ZAP domain and attaches a handshake monitor. Call before
