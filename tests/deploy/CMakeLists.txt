@@ -5,7 +5,7 @@
 find_package(CURL REQUIRED)          # HTTP client for the scrapes (libcurl4-openssl-dev)
 find_package(yaml-cpp REQUIRED)      # parsing the manifests (libyaml-cpp-dev)
 
-set(AVDRL_DEPLOY_BINARIES avdrl-learner avdrl-actor avdrl-keygen avdrl-evaluator)
+set(AVDRL_DEPLOY_BINARIES avdrl-learner avdrl-actor avdrl-keygen)
 
 avdrl_add_test(deploy_secure_service_test SOURCES secure_service_test.cc
                DEPS avdrl_service CURL::libcurl LABELS service)
@@ -20,3 +20,4 @@ foreach(t deploy_secure_service_test deploy_metrics_test deploy_k8s_manifest_tes
           deploy_slurm_test deploy_netns_test)
   add_dependencies(${t} ${AVDRL_DEPLOY_BINARIES})
 endforeach()
+add_dependencies(deploy_k8s_manifest_test avdrl-evaluator)  # its flags are checked too
