@@ -43,6 +43,26 @@ TEST(CausalPagTest, CompleteResetNeighborsAndMarkSets) {
   EXPECT_EQ(pag, Pag::Complete(4, Mark::kCircle));
 }
 
+// The reference's per-node mark sets, in Python's order (checked with causality-lab on CPython
+// 3.11): adding 0-11, 0-7, 0-5, 0-4, 0-3 grows node 0's circle set to 32 slots, where 3 lands in
+// slot 3; with 5 moved to the tail set (a dummy in slot 5), rewriting 3's unchanged circle puts it
+// into that later dummy, behind 4.
+TEST(CausalPagTest, MarkSetsIterateInPythonsOrder) {
+  Pag pag(12);
+  for (int u : {11, 7, 5, 4, 3}) pag.AddEdge(0, u, Mark::kCircle, Mark::kCircle);
+  EXPECT_EQ(pag.MarkSet(0, Mark::kCircle).Elements(), (std::vector<int>{3, 4, 5, 7, 11}));
+  pag.SetMark(5, 0, Mark::kTail);
+  EXPECT_EQ(pag.MarkSet(0, Mark::kCircle).Elements(), (std::vector<int>{3, 4, 7, 11}));
+  pag.SetMark(3, 0, Mark::kCircle);
+  EXPECT_EQ(pag.MarkSet(0, Mark::kCircle).Elements(), (std::vector<int>{4, 3, 7, 11}));
+  EXPECT_EQ(pag.MarkSet(0, Mark::kTail).Elements(), (std::vector<int>{5}));
+  EXPECT_EQ(pag.AdjacentSet(0).Elements(), (std::vector<int>{3, 4, 5, 7, 11}));
+  EXPECT_EQ(pag.Neighbors(0), (std::vector<int>{3, 4, 5, 7, 11}));
+  pag.RemoveEdge(0, 4);
+  EXPECT_EQ(pag.MarkSet(0, Mark::kCircle).Elements(), (std::vector<int>{3, 7, 11}));
+  EXPECT_EQ(pag.MarkSet(4, Mark::kCircle).Elements(), (std::vector<int>{}));
+}
+
 // causality-lab's matrix convention (and pcalg's): M(i, j) is the mark at j.
 TEST(CausalPagTest, AdjacencyMatrixIsMarkAtColumnAndRoundTrips) {
   Pag pag(3);

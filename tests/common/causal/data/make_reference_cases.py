@@ -12,8 +12,8 @@ Environment:
                         matrix (icd_corr, CORR) or the series (tsicd_corr: the unrolled window's
                         Pearson correlation and its sample count), which keeps large cases small;
   KEEP_RAW=K            with COMPACT=1, still store the first K attention and K TS cases raw.
-  CASE_TIMEOUT=S        skip (and name on stderr) a case on which the reference runs longer than S
-                        seconds; the random draws of later cases do not change.
+  CASE_TIMEOUT=S        skip (and name on stderr) a case on which the reference needs more than S
+                        seconds of CPU time; the random draws of later cases do not change.
 
 The script re-runs itself with PYTHONHASHSEED=0: causality-lab keeps its three edge-mark names in
 a Python set of strings, whose order (and so the order in which a node's neighbours are collected)
@@ -47,12 +47,12 @@ class CaseTimeout(Exception): pass
 def _on_alarm(signum, frame): raise CaseTimeout()
 
 def learn(name, learner):
-    """Runs the learner; False (case skipped) when it takes longer than CASE_TIMEOUT."""
+    """Runs the learner; False (case skipped) when it needs more than CASE_TIMEOUT s of CPU."""
     if CASE_TIMEOUT <= 0:
         learner.learn_structure()
         return True
-    signal.signal(signal.SIGALRM, _on_alarm)
-    signal.alarm(CASE_TIMEOUT)
+    signal.signal(signal.SIGPROF, _on_alarm)
+    signal.setitimer(signal.ITIMER_PROF, CASE_TIMEOUT)  # CPU time, whatever else runs
     try:
         learner.learn_structure()
         return True
@@ -60,7 +60,7 @@ def learn(name, learner):
         sys.stderr.write(f'{name}: skipped after {CASE_TIMEOUT} s\n')
         return False
     finally:
-        signal.alarm(0)
+        signal.setitimer(signal.ITIMER_PROF, 0)
 
 def random_dag(rng, n_total, p_edge):
     order = list(range(n_total)); rng.shuffle(order)
