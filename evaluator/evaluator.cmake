@@ -1,8 +1,11 @@
 # avdrl_evaluator: evaluation episodes, driving metrics, attention traces, lane changes, the
-# paper's explainability analyses (Figures 6-8), gnuplot figures and HTML reports
-# (docs/evaluator.md). avdrl-evaluator is its command-line tool.
+# paper's explainability analyses (Figures 6-8), its causal analyses of attention (Figures 9 and
+# 10, on common/causal), gnuplot figures and HTML reports (docs/evaluator.md). avdrl-evaluator is
+# its command-line tool.
 avdrl_add_library(avdrl_evaluator
   SOURCES
+    causal_subcommand.cc
+    causality.cc
     checkpoint_source.cc
     commands.cc
     compare.cc
@@ -17,6 +20,7 @@ avdrl_add_library(avdrl_evaluator
     stats.cc
     trace_io.cc
   PUBLIC_DEPS
+    avdrl_causal
     avdrl_nn
     avdrl_proto
     avdrl_service

@@ -6,15 +6,20 @@
 //   avdrl-evaluator explain --trace DIR|FILE --out DIR
 //   avdrl-evaluator compare DIR1 DIR2 ... --out DIR
 //   avdrl-evaluator trace-csv --trace DIR|FILE --out FILE.csv
+//   avdrl-evaluator causal (--data X.csv | --corr R.csv --n N [--names A,B,...]) --out DIR
+//   avdrl-evaluator causal --temporal --series X.csv --window W --out DIR
+//   avdrl-evaluator causal --trace DIR|FILE [--head 1] --out DIR
 #include <atomic>
 #include <csignal>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "CLI/CLI.hpp"
 #include "absl/status/status.h"
 #include "common/util/proto_io.h"
+#include "evaluator/causal_subcommand.h"
 #include "evaluator/commands.h"
 #include "evaluator/trace_io.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
@@ -164,7 +169,54 @@ int main(int argc, char** argv) {
   csv_cmd->add_option("--trace", csv_trace, "a run folder (its trace.pb) or a trace file")->required();
   csv_cmd->add_option("--out", csv_out, "the CSV file to write")->required();
 
-  CLI11_PARSE(app, argc, argv);
+  // causal: every value is taken as text and checked by CausalCommand, so that its errors exit
+  // with status 1 and a message like the other commands' errors.
+  ev::CausalCommandFlags causal;
+  CLI::App* causal_cmd = app.add_subcommand(
+      "causal", "causal discovery (ICD, TS-ICD): on a data, correlation or series CSV, or the "
+                "paper's analysis of an attention trace (Figs. 9, 10)");
+  auto text_option = [&](const char* name, const char* value, std::optional<std::string>* field,
+                         const char* help) {
+    causal_cmd->add_option_function<std::string>(
+        name, [field](const std::string& v) { *field = v; }, help)->type_name(value);
+  };
+  text_option("--data", "X.csv", &causal.data, "a header row of node names, one sample per row (Pearson)");
+  text_option("--corr", "R.csv", &causal.corr, "a correlation matrix, numbers only, one row per line");
+  text_option("--n", "N", &causal.n, "with --corr: the number of samples behind R");
+  text_option("--names", "A,B,...", &causal.names, "with --corr: the node names (default X0,X1,...)");
+  causal_cmd->add_flag("--temporal", causal.temporal, "TS-ICD on --series with --window");
+  text_option("--series", "X.csv", &causal.series,
+              "with --temporal: a header of variable names, one time step per row");
+  text_option("--window", "W", &causal.window,
+              "with --temporal: W >= 2 time slices (nodes NAME_t, NAME_t-1, ...)");
+  text_option("--trace", "DIR|FILE", &causal.trace,
+              "a run folder (its trace.pb) or a trace file: ICD and TS-ICD per lane-change subtype");
+  text_option("--head", "H", &causal.head, "with --trace: the attention head, 1-based (default 1, as the paper)");
+  text_option("--correlation", "KIND", &causal.correlation,
+              "with --trace: attention (K = A A^T, the paper's; default) or pearson");
+  text_option("--spatial-window-s", "S", &causal.spatial_window_s,
+              "with --trace: seconds before each lane change in the spatial analysis (default 10)");
+  text_option("--temporal-step-s", "S", &causal.temporal_step_s,
+              "with --trace: seconds from t-2 to t-1 (the lane-change point) and to t (default 5)");
+  text_option("--reversal-window-s", "S", &causal.reversal_window_s,
+              "with --trace: a lane change reversed within this many seconds counts as none (default 2)");
+  text_option("--alpha", "A", &causal.alpha, "independent iff the CI test's p-value > A (default 0.01)");
+  text_option("--dot", "PROGRAM", &causal.dot, "the Graphviz binary (default dot)");
+  text_option("--out", "DIR", &causal.out, "output folder");
+  causal_cmd->footer(
+      "Forms:\n"
+      "  causal (--data X.csv | --corr R.csv --n N [--names A,B,...]) [--alpha 0.01] --out DIR\n"
+      "  causal --temporal --series X.csv --window W [--alpha 0.01] --out DIR\n"
+      "  causal --trace RUN_DIR|TRACE.pb [--head 1] [--alpha 0.01] --out DIR\n"
+      "Files: pag.csv, pag.txt, pag.dot, pag.svg, tests.json (docs/causal.md); --trace writes them "
+      "per subtype with index.html (docs/evaluator.md, \"Causality\").");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc != 0 && causal_cmd->parsed() ? 1 : rc;
+  }
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
 
@@ -206,5 +258,6 @@ int main(int argc, char** argv) {
   }
   if (*compare_cmd) return Report(ev::CompareCommand(compare, &std::cout));
   if (*csv_cmd) return Report(ev::ExportTraceCsv(ev::ResolveTracePath(csv_trace), csv_out));
+  if (*causal_cmd) return Report(ev::CausalCommand(causal, &std::cout));
   return 2;
 }

@@ -36,6 +36,8 @@ class HtmlReport {
   void Links(const std::vector<std::pair<std::string, std::string>>& links);
 
   std::string Render() const;
+  // The content added so far, without the page around it (to embed in another report).
+  const std::string& body() const { return body_; }
 
  private:
   std::string title_;

@@ -15,7 +15,7 @@ export AVDRL_GNUPLOT=avdrl-no-such-gnuplot  # figures as scripts; gnuplot_test c
 "$FIX" --out "$T/bad.pb" --heads 1 --corrupt-spec
 
 "$EVAL" --help > /dev/null
-for cmd in run explain compare trace-csv; do
+for cmd in run explain compare trace-csv causal; do
   "$EVAL" "$cmd" --help | grep -q -- "--out" || fail "$cmd --help"
 done
 
@@ -45,6 +45,23 @@ cmp -s "$T/att/episodes.csv" "$T/explain/episodes.csv" || fail "explain's metric
 "$EVAL" trace-csv --trace "$T/att/trace.pb" --out "$T/t.csv"
 cmp -s "$T/att/trace.csv" "$T/t.csv" || fail "trace-csv differs from run --trace-csv"
 
+# causal: a shared worked example through the binary (the tests in causal_subcommand_test compare
+# every example), and the trace form on the run above, linked from its report.
+ICD="$(dirname "$0")/../../../shared/data/icd"
+if [ -r "$ICD/w4_y_structure_corr.csv" ]; then
+  "$EVAL" causal --corr "$ICD/w4_y_structure_corr.csv" --n 5000 --names X1,X2,Y,Z --alpha 0.01 \
+    --out "$T/icd" > "$T/icd.txt"
+  tail -n +2 "$T/icd/pag.csv" | cmp -s - <(tail -n +2 "$ICD/w4_y_structure_icd_pag.csv") \
+    || fail "causal --corr: pag.csv differs from the worked example"
+  grep -q "Y --> Z" "$T/icd.txt" || fail "causal --corr did not print the edges"
+fi
+"$EVAL" causal --trace "$T/att" --out "$T/att/causal" > "$T/causal.txt" 2> /dev/null
+for f in index.html causal_summary.csv causal_edges.csv; do
+  [ -s "$T/att/causal/$f" ] || fail "causal --trace did not write $f"
+done
+grep -q "avdrl-causal:begin" "$T/att/index.html" || fail "causal --trace did not link the run's report"
+grep -q "^  spatial  left_right_to_middle" "$T/causal.txt" || fail "causal --trace output: $(cat "$T/causal.txt")"
+
 # Expected failures: exit status 1 and a message naming the problem.
 expect_error() {  # expect_error PATTERN COMMAND...
   local pattern=$1
@@ -65,6 +82,12 @@ expect_error "not a lane change" "$EVAL" explain --trace "$T/att" --out "$T/x" -
 expect_error "share no episode seed" bash -c \
   "'$EVAL' run --checkpoint '$T/mlp.pb' --episodes 2 --seed 900 --quiet --no-trace --out '$T/far' \
      > /dev/null 2>&1 && '$EVAL' compare '$T/mlp' '$T/far' --out '$T/x'"
+expect_error "give exactly one of --data X.csv or --corr R.csv" "$EVAL" causal --out "$T/x"
+expect_error "--head needs --trace" "$EVAL" causal --data x.csv --head 1 --out "$T/x"
+expect_error "--n" "$EVAL" causal --corr x.csv --out "$T/x" --n
+expect_error "is the run folder itself" "$EVAL" causal --trace "$T/att" --out "$T/att"
+"$EVAL" run --checkpoint "$T/mlp.pb" --episodes 1 --quiet --no-explain --out "$T/mlp_trace" > /dev/null 2>&1
+expect_error "no attention weights" "$EVAL" causal --trace "$T/mlp_trace" --out "$T/x"
 set +e
 "$EVAL" run --checkpoint "$T/att.pb" > /dev/null 2>&1
 rc=$?
