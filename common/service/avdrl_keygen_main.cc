@@ -1,5 +1,7 @@
 // avdrl-keygen: writes a CURVE key pair for the service's encrypted sockets.
+#include <filesystem>
 #include <iostream>
+#include <system_error>
 
 #include "CLI/CLI.hpp"
 #include "common/service/security.h"
@@ -13,7 +15,7 @@ int main(int argc, char** argv) {
       "layout."};
   std::string prefix;
   bool force = false, print = false;
-  app.add_option("prefix", prefix, "path without extension, e.g. keys/learner (writes keys/learner.key and .pub)")
+  app.add_option("prefix", prefix, "path without extension, e.g. keys/learner (writes keys/learner.key and .pub; creates keys/)")
       ->required();
   app.add_flag("--force", force, "overwrite existing files");
   app.add_flag("--print-public", print, "also print the public key (Z85) on stdout");
@@ -23,6 +25,17 @@ int main(int argc, char** argv) {
   if (!keys.ok()) {
     std::cerr << "avdrl-keygen: error: " << keys.status().message() << "\n";
     return 1;
+  }
+  // The folder of `prefix` is created (0777 & ~umask), as `mkdir -p` would.
+  const std::filesystem::path folder = std::filesystem::path(prefix).parent_path();
+  if (!folder.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(folder, ec);
+    if (ec) {
+      std::cerr << "avdrl-keygen: error: cannot create folder '" << folder.string()
+                << "': " << ec.message() << "\n";
+      return 1;
+    }
   }
   if (absl::Status s = avdrl::service::WriteKeyFiles(*keys, prefix, force); !s.ok()) {
     std::cerr << "avdrl-keygen: error: " << s.message() << "\n";

@@ -206,5 +206,20 @@ TEST_F(SecureServiceTest, KeyFlagsComeInPairsAndBadFilesAreNamed) {
   EXPECT_THAT(r.output, HasSubstr("not a loopback address"));
 }
 
+// avdrl-keygen creates the key's folder; a folder it cannot create and an existing key are named.
+TEST_F(SecureServiceTest, KeygenCreatesTheFolderAndNamesWhatStopsIt) {
+  testing::CommandResult r = RunCommand({Bin("avdrl-keygen"), Path("new/keys/a")}, 20s);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(Path("new/keys/a.key")));
+  EXPECT_TRUE(std::filesystem::exists(Path("new/keys/a.pub")));
+  r = RunCommand({Bin("avdrl-keygen"), Path("new/keys/a")}, 20s);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.output, HasSubstr("a.key"));
+  testing::WriteText(Path("plain"), "not a folder\n");
+  r = RunCommand({Bin("avdrl-keygen"), Path("plain/b")}, 20s);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.output, HasSubstr("cannot create folder"));
+}
+
 }  // namespace
 }  // namespace avdrl
