@@ -160,8 +160,10 @@ int RunForward(const std::string& ckpt_path, const std::string& obs_path,
   absl::StatusOr<nn::PolicyNet<float>> net = nn::PolicyNet<float>::Create(ckpt->spec());
   if (!net.ok()) return Fail(net.status());
   const std::vector<float> params(ckpt->parameters().begin(), ckpt->parameters().end());
+  // Other columns may be infinite (avdrl-sim's ttc_s is inf when the ego is not closing in on a
+  // leader); only the observation columns must be finite.
   absl::StatusOr<CsvTable> table = ReadNumericCsv(obs_path, /*has_header=*/true,
-                                                  /*allow_non_finite=*/false);
+                                                  /*allow_non_finite=*/true);
   if (!table.ok()) return Fail(table.status());
   std::vector<int> columns(nn::kObservationSize);
   for (int k = 0; k < nn::kObservationSize; ++k) {
@@ -176,7 +178,12 @@ int RunForward(const std::string& ckpt_path, const std::string& obs_path,
   std::vector<float> obs(static_cast<size_t>(rows) * nn::kObservationSize);
   for (int r = 0; r < rows; ++r) {
     for (int k = 0; k < nn::kObservationSize; ++k) {
-      obs[static_cast<size_t>(r) * nn::kObservationSize + k] = static_cast<float>(table->rows[r][columns[k]]);
+      const double v = table->rows[r][columns[k]];
+      if (!std::isfinite(v)) {
+        return Fail(absl::InvalidArgumentError(absl::StrCat(
+            obs_path, ": data row ", r + 1, " column 'o", k, "' is ", v, ", not a finite number")));
+      }
+      obs[static_cast<size_t>(r) * nn::kObservationSize + k] = static_cast<float>(v);
     }
   }
   std::ofstream out(out_path);

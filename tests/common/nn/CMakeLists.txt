@@ -26,3 +26,10 @@ if(Python3_Interpreter_FOUND AND TARGET avdrl-model AND TARGET avdrl-train)
             --source-dir ${PROJECT_SOURCE_DIR}
             --work-dir ${CMAKE_CURRENT_BINARY_DIR}/reference_model)
 endif()
+
+# avdrl-model forward on avdrl-sim replay's observation CSVs (infinite TTC columns).
+if(TARGET avdrl-model AND TARGET avdrl-sim)
+  add_test(NAME nn_model_forward_on_replay_obs
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/model_forward_obs_test.sh $<TARGET_FILE:avdrl-sim>
+            $<TARGET_FILE:avdrl-model> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/model_forward_obs)
+endif()
