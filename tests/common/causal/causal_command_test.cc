@@ -93,17 +93,9 @@ class CausalCommandTest : public ::testing::Test {
     EXPECT_EQ(first["y"].string, names[1]);
     EXPECT_TRUE(first["z"].array.empty());
     EXPECT_EQ(first["independent"].boolean, first["p_value"].number > expected["alpha"].number);
-    // Every non-adjacent pair has its separating set, equal to the example's; adjacent ones none.
-    int non_adjacent = 0;
+    // Every pair has its separating set, equal to the example's (which lists every pair, [] for
+    // adjacent ones, as causality-lab's SeparationSet).
     for (const auto& [key, value] : expected["sepsets"].object) {
-      const std::vector<std::string> ends = absl::StrSplit(key, '|');
-      const int i = static_cast<int>(std::find(names.begin(), names.end(), ends[0]) - names.begin());
-      const int j = static_cast<int>(std::find(names.begin(), names.end(), ends[1]) - names.begin());
-      if (pag->pag.Adjacent(i, j)) {
-        EXPECT_FALSE(tests["sepsets"].Has(key)) << key;
-        continue;
-      }
-      ++non_adjacent;
       ASSERT_TRUE(tests["sepsets"].Has(key)) << key;
       std::vector<std::string> got;
       std::vector<std::string> want;
@@ -111,7 +103,9 @@ class CausalCommandTest : public ::testing::Test {
       for (const testing::Json& v : value.array) want.push_back(v.string);
       EXPECT_EQ(got, want) << key;
     }
-    EXPECT_EQ(static_cast<int>(tests["sepsets"].object.size()), non_adjacent);
+    const int n = static_cast<int>(names.size());
+    EXPECT_EQ(static_cast<int>(tests["sepsets"].object.size()), n * (n - 1) / 2);
+    EXPECT_EQ(tests["sepsets"].object.size(), expected["sepsets"].object.size());
 
     absl::StatusOr<std::string> dot = ReadFile(out_dir + "/pag.dot");
     ASSERT_TRUE(dot.ok());
