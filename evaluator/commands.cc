@@ -365,46 +365,86 @@ absl::Status FollowCommand(const FollowCommandOptions& o, std::ostream* out) {
   int new_evaluations = 0;
   auto last_new = std::chrono::steady_clock::now();
   std::string last_problem;
-  while (o.eval.stop == nullptr || !o.eval.stop->load()) {
-    absl::StatusOr<proto::CheckpointReply> reply = PullCheckpoint(&client, std::nullopt, o.timeout);
+  // Evaluates the checkpoint of `version` (nullopt: the latest) unless it is in the curve already;
+  // sets `stop` when the follower has to stop (cancelled, max_checkpoints reached).
+  bool stop = false;
+  auto evaluate = [&](std::optional<int64_t> version) -> absl::Status {
+    absl::StatusOr<proto::CheckpointReply> reply = PullCheckpoint(&client, version, o.timeout);
     if (!reply.ok()) {
+      if (version.has_value() && absl::IsNotFound(reply.status())) {
+        spdlog::warn("checkpoint version {} was pruned by the learner before it was evaluated", *version);
+        return absl::OkStatus();
+      }
       const std::string problem(reply.status().message());
       if (problem != last_problem) spdlog::warn("{}", problem);  // once per kind of problem
       last_problem = problem;
-    } else {
-      last_problem.clear();
-      const int64_t version = reply->checkpoint().counters().policy_version();
-      if (evaluated.count(version) == 0) {
-        const std::string what = absl::StrCat("checkpoint version ", version, " from ", source->endpoint);
-        absl::StatusOr<std::shared_ptr<EvalPolicy>> policy =
-            EvalPolicy::Create(std::move(*reply->mutable_checkpoint()), what, o.eval.sim_override);
-        if (!policy.ok()) return policy.status();
-        (*policy)->mutable_info()->set_source(o.learner);
-        (*policy)->mutable_info()->set_path(reply->path());
-        const std::string sub = Path(o.out_dir, absl::StrCat("v", version));
-        absl::StatusOr<Summary> summary = EvaluatePolicy(**policy, o.eval, sub, out);
-        if (absl::IsCancelled(summary.status())) break;
-        if (!summary.ok()) return summary.status();
-        rows.push_back(CurveRow((*policy)->info(), *summary));
-        evaluated.insert(version);
-        if (absl::Status st = WriteCurve(o.out_dir, rows, o.eval.gnuplot); !st.ok()) return st;
-        spdlog::info("curve: {} checkpoints in {}", rows.size(), curve_path);
-        ++new_evaluations;
-        last_new = std::chrono::steady_clock::now();
-        if (o.max_checkpoints > 0 && new_evaluations >= o.max_checkpoints) break;
+      return absl::OkStatus();
+    }
+    last_problem.clear();
+    const int64_t got = reply->checkpoint().counters().policy_version();
+    if (evaluated.count(got) > 0) return absl::OkStatus();
+    const std::string what = absl::StrCat("checkpoint version ", got, " from ", source->endpoint);
+    absl::StatusOr<std::shared_ptr<EvalPolicy>> policy =
+        EvalPolicy::Create(std::move(*reply->mutable_checkpoint()), what, o.eval.sim_override);
+    if (!policy.ok()) return policy.status();
+    (*policy)->mutable_info()->set_source(o.learner);
+    (*policy)->mutable_info()->set_path(reply->path());
+    const std::string sub = Path(o.out_dir, absl::StrCat("v", got));
+    absl::StatusOr<Summary> summary = EvaluatePolicy(**policy, o.eval, sub, out);
+    if (absl::IsCancelled(summary.status())) {
+      stop = true;
+      return absl::OkStatus();
+    }
+    if (!summary.ok()) return summary.status();
+    rows.push_back(CurveRow((*policy)->info(), *summary));
+    evaluated.insert(got);
+    if (absl::Status st = WriteCurve(o.out_dir, rows, o.eval.gnuplot); !st.ok()) return st;
+    spdlog::info("curve: {} checkpoints in {}", rows.size(), curve_path);
+    ++new_evaluations;
+    last_new = std::chrono::steady_clock::now();
+    if (o.max_checkpoints > 0 && new_evaluations >= o.max_checkpoints) stop = true;
+    return absl::OkStatus();
+  };
+  // One round: the checkpoints to evaluate (from the learner's status), evaluated oldest first;
+  // sets *done when the learner is done and its last checkpoint is evaluated.
+  auto round = [&](bool* done) -> absl::Status {
+    proto::Envelope req;
+    req.mutable_get_status();
+    absl::StatusOr<proto::Envelope> status = client.Request(std::move(req), o.timeout);
+    if (!status.ok() && (absl::IsUnavailable(status.status()) || absl::IsDeadlineExceeded(status.status()))) {
+      const std::string problem = absl::StrCat("no status reply from the learner at ", source->endpoint,
+                                               " within ", o.timeout.count(), " ms; is it running?");
+      if (problem != last_problem) spdlog::warn("{}", problem);  // once per kind of problem
+      last_problem = problem;
+      return absl::OkStatus();
+    }
+    const bool have_status = status.ok() && status->has_status();
+    // Every checkpoint the learner wrote since the last one evaluated, oldest first, as long as
+    // it still keeps them; at the start (nothing evaluated yet) or from a learner that does not
+    // list its checkpoints, the latest.
+    std::vector<std::optional<int64_t>> todo;
+    if (have_status && !evaluated.empty()) {
+      for (int64_t v : status->status().checkpoint_versions()) {
+        if (v > *evaluated.rbegin()) todo.emplace_back(v);
       }
     }
-    if (o.stop_when_done) {
-      proto::Envelope req;
-      req.mutable_get_status();
-      absl::StatusOr<proto::Envelope> status = client.Request(std::move(req), o.timeout);
-      if (status.ok() && status->has_status() && status->status().done() &&
-          evaluated.count(status->status().last_checkpoint_version()) > 0) {
-        spdlog::info("the learner is done and its last checkpoint (version {}) is evaluated",
-                     status->status().last_checkpoint_version());
-        break;
-      }
+    if (todo.empty()) todo.emplace_back(std::nullopt);
+    for (const std::optional<int64_t>& v : todo) {
+      if (absl::Status st = evaluate(v); !st.ok()) return st;
+      if (stop || (o.eval.stop != nullptr && o.eval.stop->load())) return absl::OkStatus();
     }
+    if (o.stop_when_done && have_status && status->status().done() &&
+        evaluated.count(status->status().last_checkpoint_version()) > 0) {
+      spdlog::info("the learner is done and its last checkpoint (version {}) is evaluated",
+                   status->status().last_checkpoint_version());
+      *done = true;
+    }
+    return absl::OkStatus();
+  };
+  while (!stop && (o.eval.stop == nullptr || !o.eval.stop->load())) {
+    bool done = false;
+    if (absl::Status st = round(&done); !st.ok()) return st;
+    if (stop || done) break;
     if (o.idle_timeout.count() > 0 && std::chrono::steady_clock::now() - last_new > o.idle_timeout) {
       spdlog::info("no new checkpoint for {} ms: stopping", o.idle_timeout.count());
       break;

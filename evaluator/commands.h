@@ -66,8 +66,10 @@ struct FollowCommandOptions {
                                              // checkpoint is evaluated
   EvaluationOptions eval;
 };
-// Polls the learner for its latest checkpoint and evaluates each new version. Checkpoint versions
-// already in curve.csv are skipped (a restarted follower continues the curve). Returns OK when it
+// Polls the learner's status and evaluates each checkpoint it wrote since the last one evaluated
+// (those it still keeps: Status.checkpoint_versions), oldest first; the first round takes the
+// latest. A version the learner pruned before it was pulled is skipped with a warning. Checkpoint
+// versions already in curve.csv are skipped (a restarted follower continues the curve). Returns OK when it
 // stopped by itself or was asked to stop; an unreachable learner is retried until idle_timeout.
 absl::Status FollowCommand(const FollowCommandOptions& options, std::ostream* out);
 

@@ -155,6 +155,7 @@ class Learner {
   double steps_per_s_ = 0;
   int64_t steps_accepted_ = 0;  // env steps in chunks taken into batches
   int64_t last_checkpoint_version_ = -1;
+  std::vector<int64_t> kept_checkpoints_;  // store_.List() after the last save (or at start)
   std::string last_checkpoint_path_;
   std::map<std::string, double> last_row_;  // the last metrics row (for the progress line)
   Clock::time_point last_status_hook_;       // the last on_status call
@@ -174,6 +175,7 @@ absl::Status Learner::Start() {
   absl::StatusOr<rl::RunStart> start =
       rl::StartRun(config_, spec_, options_.run_dir, store_, options_.resume);
   if (!start.ok()) return start.status();
+  kept_checkpoints_ = store_.List();
   train_state_ = std::move(start->state);
   expert_ = std::move(start->expert);
   if (start->resumed) {
@@ -581,6 +583,7 @@ absl::Status Learner::WriteCheckpoint() {
   if (absl::Status s = store_.Save(ckpt, version); !s.ok()) return s;
   last_checkpoint_version_ = version;
   last_checkpoint_path_ = store_.NumberedPath(version);
+  kept_checkpoints_ = store_.List();
   log_->info("checkpoint {}", last_checkpoint_path_);
   return absl::OkStatus();
 }
@@ -595,6 +598,7 @@ void Learner::UpdateStatus() {
   s.set_steps_per_s(steps_per_s_);
   s.set_last_checkpoint(last_checkpoint_path_);
   s.set_last_checkpoint_version(last_checkpoint_version_);
+  s.mutable_checkpoint_versions()->Assign(kept_checkpoints_.begin(), kept_checkpoints_.end());
   s.set_uptime_s(Seconds(start_, Clock::now()));
   s.set_run_dir(options_.run_dir);
   s.set_done(Done());

@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "common/service/control_client.h"
 #include "google/protobuf/util/json_util.h"
 
@@ -40,6 +41,9 @@ std::string FormatStatus(const proto::Status& s) {
   absl::StrAppendFormat(&out, "last checkpoint: %s (version %d)\n",
                         s.last_checkpoint().empty() ? "none" : s.last_checkpoint(),
                         s.last_checkpoint_version());
+  absl::StrAppendFormat(&out, "checkpoints kept: %s\n",
+                        s.checkpoint_versions().empty() ? "none"
+                                                        : absl::StrJoin(s.checkpoint_versions(), ", "));
   absl::StrAppendFormat(&out, "actors alive: %d\n", s.actors_alive());
   for (const proto::ActorStatus& a : s.actors()) {
     absl::StrAppendFormat(&out,

@@ -213,6 +213,55 @@ TEST(Commands, FollowEvaluatesEachNewCheckpointOnce) {
   EXPECT_EQ(curve->rows.size(), 3u);
 }
 
+// Checkpoints written between two polls are all evaluated, oldest first, from the versions the
+// learner's status lists; one pruned before it was pulled is skipped.
+TEST(Commands, FollowEvaluatesEveryCheckpointWrittenBetweenPolls) {
+  std::atomic<int> latest{2};
+  std::atomic<bool> pulled_latest{false};
+  test::FakeLearner learner([&](const proto::Envelope& req) -> std::optional<proto::Envelope> {
+    proto::Envelope reply;
+    if (req.has_get_status()) {
+      proto::Status* s = reply.mutable_status();
+      // After the first pull the learner writes 4, 6 and 8 before the next poll (and then prunes 4).
+      if (pulled_latest.load()) latest = 8;
+      for (int v = 2; v <= latest.load(); v += 2) s->add_checkpoint_versions(v);
+      s->set_done(latest.load() == 8);
+      s->set_last_checkpoint_version(latest.load());
+      return reply;
+    }
+    int v = latest.load();
+    if (req.get_checkpoint().has_version()) {
+      v = static_cast<int>(req.get_checkpoint().version());
+      if (v == 4) {
+        reply.mutable_error()->set_code(proto::Error::NOT_FOUND);
+        reply.mutable_error()->set_message("no checkpoint of version 4");
+        return reply;
+      }
+    } else {
+      pulled_latest = true;
+    }
+    *reply.mutable_checkpoint()->mutable_checkpoint() = test::MakeCheckpoint(1, v, v);
+    reply.mutable_checkpoint()->set_path(absl::StrCat("ckpt-", v, ".pb"));
+    return reply;
+  });
+  const std::string dir = test::TempDir("follow_all");
+  FollowCommandOptions f;
+  f.learner = learner.endpoint();
+  f.out_dir = dir;
+  f.timeout = milliseconds(5000);
+  f.poll = milliseconds(10);
+  f.idle_timeout = milliseconds(20000);
+  f.eval = FastEval(1);
+  f.eval.write_trace = false;
+  f.eval.explain = false;
+  ASSERT_TRUE(FollowCommand(f, nullptr).ok());
+  absl::StatusOr<CsvTable> curve = ReadNumericCsv(dir + "/curve.csv", true);
+  ASSERT_TRUE(curve.ok()) << curve.status();
+  std::vector<double> versions;
+  for (const auto& row : curve->rows) versions.push_back(row[0]);
+  EXPECT_EQ(versions, (std::vector<double>{2, 6, 8}));
+}
+
 TEST(Commands, FollowGivesUpOnAnUnreachableLearnerAfterTheIdleTimeout) {
   FollowCommandOptions f;
   f.learner = absl::StrCat("tcp://127.0.0.1:", test::FreePort());

@@ -56,6 +56,9 @@ done
 grep -q "policy_version: 0" "$T/latest/run_info.pbtxt" || fail "run_info: $(cat "$T/latest/run_info.pbtxt")"
 grep -q "attention-2h@v0: 2 episodes" "$T/latest.txt" || fail "summary: $(cat "$T/latest.txt")"
 
+status=$("$LEARNER" status --connect "$CONTROL" --timeout-s 5) || fail "status: $status"
+echo "$status" | grep -qx "checkpoints kept: 0" || fail "status does not list the kept checkpoint: $status"
+
 "$EVAL" run --checkpoint "$CONTROL@0" --timeout-s 5 --episodes 2 --quiet --out "$T/v0" > /dev/null 2>&1 \
   || fail "pull of version 0"
 cmp -s "$T/latest/episodes.csv" "$T/v0/episodes.csv" || fail "@latest and @0 differ"
