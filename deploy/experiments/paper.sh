@@ -131,9 +131,12 @@ curves="$out/figures/reward_curves.csv"
 {
   echo "model,env_steps,ep_return_mean100"
   for m in "${models[@]}"; do
+    # A resumed run repeats the versions after its last checkpoint: the later row of a version wins.
     awk -F, -v m="$m" 'NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
       $col["phase"] == 2 && $col["ep_return_mean100"] != "nan" {
-        print m "," $col["env_steps"] "," $col["ep_return_mean100"] }' "$out/$m/metrics.csv"
+        v = $col["policy_version"] + 0; row[v] = m "," $col["env_steps"] "," $col["ep_return_mean100"]
+        if (v > last) last = v }
+      END { for (v = 0; v <= last; v++) if (v in row) print row[v] }' "$out/$m/metrics.csv"
   done
 } >"$curves"
 if command -v gnuplot >/dev/null; then
