@@ -15,6 +15,11 @@ function(avdrl_target_defaults target)
     target_compile_options(${target} PRIVATE -fsanitize=${AVDRL_SANITIZE} -fno-omit-frame-pointer
                                              -fno-sanitize-recover=all)
     target_link_options(${target} PRIVATE -fsanitize=${AVDRL_SANITIZE})
+    # GCC 12's -Wmaybe-uninitialized reports false positives inside libstdc++ (<regex>,
+    # std::function) once the sanitizers change inlining; the plain build keeps the warning.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
+    endif()
   endif()
 endfunction()
 

@@ -1,7 +1,6 @@
 // Prometheus endpoints of a real learner and real actors, scraped over HTTP while they train; and
 // the Grafana dashboard / alert rules in deploy/monitoring/ checked against what they serve.
 #include <filesystem>
-#include <regex>
 #include <set>
 
 #include "absl/strings/str_cat.h"
@@ -24,12 +23,22 @@ using testing::Process;
 using testing::Sample;
 using testing::WaitUntil;
 
-// Every avdrl_* metric name in a PromQL expression.
+// Every avdrl_* metric name in a PromQL expression: "avdrl_" and the [a-z0-9_] characters after
+// it (a scan, not std::regex: GCC 12 warns inside <regex> under the sanitizers, and CI uses -Werror).
 std::set<std::string> MetricsIn(const std::string& expr) {
   std::set<std::string> out;
-  static const std::regex re("avdrl_[a-z0-9_]+");
-  for (auto it = std::sregex_iterator(expr.begin(), expr.end(), re); it != std::sregex_iterator(); ++it) {
-    out.insert(it->str());
+  const std::string prefix = "avdrl_";
+  auto name_char = [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; };
+  size_t pos = expr.find(prefix);
+  while (pos != std::string::npos) {
+    size_t end = pos + prefix.size();
+    while (end < expr.size() && name_char(expr[end])) ++end;
+    if (end > pos + prefix.size()) {
+      out.insert(expr.substr(pos, end - pos));
+      pos = expr.find(prefix, end);
+    } else {
+      pos = expr.find(prefix, pos + 1);
+    }
   }
   return out;
 }
