@@ -80,12 +80,15 @@ class LearnerServerTest : public ::testing::Test {
   }
 
   void Push(const google::protobuf::Message& m) {
+    zmq::message_t msg = service::ToMessage(m);
+    PushRaw(std::move(msg));
+  }
+  void PushRaw(zmq::message_t msg) {
     if (!push_) {
       push_ = std::make_unique<zmq::socket_t>(ctx_, zmq::socket_type::push);
       service::SetLinger(*push_, 0ms);
       push_->connect("tcp://127.0.0.1:" + std::to_string(server_->trajectory_port()));
     }
-    zmq::message_t msg = service::ToMessage(m);
     push_->send(msg, zmq::send_flags::none);
   }
 
@@ -191,7 +194,7 @@ TEST_F(LearnerServerTest, RejectsBadChunksCountingEachReason) {
   }
   using service::Reject;
   Push(proto::Hello());  // parses as a chunk with no fields: bad protocol
-  zmq::message_t garbage("\xff\xfe\xfd", 3);
+  PushRaw(zmq::message_t("\xff\xfe\xfd", 3));  // not a protobuf message: parse
   Push(Chunk(a, 0, 4, 0));  // good, seq 0
   {
     auto c = Chunk(a, 0, 4, 1);
@@ -222,7 +225,7 @@ TEST_F(LearnerServerTest, RejectsBadChunksCountingEachReason) {
     Push(c);  // protocol
   }
   ASSERT_TRUE(WaitFor([&] {
-    return Rejected(Reject::kProtocol) == 2 && Rejected(Reject::kShape) == 1 &&
+    return Rejected(Reject::kParse) == 1 && Rejected(Reject::kProtocol) == 2 && Rejected(Reject::kShape) == 1 &&
            Rejected(Reject::kNonFinite) == 1 && Rejected(Reject::kUnknownActor) == 1 &&
            Rejected(Reject::kFutureVersion) == 1 && Rejected(Reject::kStale) == 1 &&
            Rejected(Reject::kWrongRange) == 1 && Rejected(Reject::kDuplicate) == 1;
@@ -244,6 +247,11 @@ TEST_F(LearnerServerTest, OversizedMessagesAreRefusedByTheSocket) {
   ASSERT_TRUE(WaitFor([&] { return Chunks() == 1; }));
   std::lock_guard<std::mutex> lock(state_->mu);
   EXPECT_EQ(state_->events.back().chunk.sequence(), 1u);
+  // The socket refused it (ZMQ_MAXMSGSIZE): it never reached the chunk checks, which would have
+  // rejected it for its shape.
+  for (int r = 0; r < service::kNumRejects; ++r) {
+    EXPECT_EQ(state_->rejected[r], 0) << service::RejectName(static_cast<service::Reject>(r));
+  }
 }
 
 TEST_F(LearnerServerTest, StopsReadingChunksWhileTheQueueIsFull) {

@@ -10,6 +10,7 @@
 #include "common/rl/trainer.h"
 #include "common/service/endpoint.h"
 #include "common/service/messages.h"
+#include "common/util/csv.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "learner/status_client.h"
@@ -325,6 +326,51 @@ TEST_F(ServiceTest, ASlowLearnerSlowsTheActorsDown) {
   EXPECT_EQ(learner.Wait(30s), 0);
   actor.Signal(SIGTERM);
   actor.Wait(10s);
+}
+
+TEST_F(ServiceTest, ChunksOlderThanTheLagBoundAreDroppedAndCounted) {
+  // max_policy_lag 1 with actors much faster than the (expensive) update: chunks that were queued
+  // for more than one update must be dropped as stale, never trained on.
+  const std::string config = WriteConfig(
+      "c", "seed: 6 num_envs: 2 steps_per_env: 32 total_env_steps: 100000000",
+      "ppo { num_epochs: 40 }\n");
+  std::string text;
+  {
+    std::ifstream in(config);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    text = absl::StrReplaceAll(ss.str(), {{"ppo { num_epochs: 2 }\n", ""},
+                                          {"chunk_steps: 16", "chunk_steps: 16 max_policy_lag: 1"}});
+  }
+  std::ofstream(config) << text;
+  Process learner = Learner(config, "run");
+  Process a1 = Actor(2, "actor1");
+  Process a2 = Actor(2, "actor2");
+  ASSERT_TRUE(WaitUntil(
+      [&] {
+        auto s = Status();
+        return s && s->version() >= 8 && s->rejected().count("stale") > 0 && s->rejected().at("stale") > 0;
+      },
+      60s))
+      << learner.Log();
+  // Two more updates, so that metrics.csv has rows written after the drops.
+  const int64_t seen = Status().value_or(proto::Status()).version();
+  ASSERT_TRUE(WaitUntil([&] { auto s = Status(); return s && s->version() >= seen + 2; }, 60s));
+  learner.Signal(SIGTERM);
+  EXPECT_EQ(learner.Wait(30s), 0);
+  a1.Signal(SIGTERM);
+  a2.Signal(SIGTERM);
+  a1.Wait(10s);
+  a2.Wait(10s);
+  // metrics.csv: every batch within the bound, and the drops counted there too.
+  absl::StatusOr<CsvTable> m = ReadNumericCsv(absl::StrCat(dir_, "/run/metrics.csv"), true);
+  ASSERT_TRUE(m.ok()) << m.status();
+  const int lag_max = m->Column("lag_max"), stale = m->Column("dropped_stale");
+  ASSERT_GE(lag_max, 0);
+  ASSERT_GE(stale, 0);
+  ASSERT_FALSE(m->rows.empty());
+  for (const auto& row : m->rows) EXPECT_LE(row[lag_max], 1);
+  EXPECT_GT(m->rows.back()[stale], 0);
 }
 
 TEST_F(ServiceTest, RefusesToBindBeyondLoopbackWithoutKeysOrInsecure) {
