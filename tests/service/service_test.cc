@@ -1,5 +1,6 @@
 // The distributed service with real processes on 127.0.0.1: avdrl-learner and avdrl-actor
 // binaries, killed and restarted, fed garbage, and compared with avdrl-train.
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -8,6 +9,7 @@
 #include "common/rl/checkpoint.h"
 #include "common/rl/config.h"
 #include "common/rl/trainer.h"
+#include "common/service/control_client.h"
 #include "common/service/endpoint.h"
 #include "common/service/messages.h"
 #include "common/util/csv.h"
@@ -268,13 +270,35 @@ TEST_F(ServiceTest, GarbageOnEverySocketIsRejectedCountedAndSurvived) {
   unknown.set_truncated(std::string(1, '\0'));
   zmq::message_t m2 = service::ToMessage(unknown);
   push.send(m2, zmq::send_flags::none);
+  proto::TrajectoryChunk bad_shape = unknown;  // 34 observation values for one 35-value step
+  bad_shape.mutable_observations()->RemoveLast();
+  zmq::message_t m3 = service::ToMessage(bad_shape);
+  push.send(m3, zmq::send_flags::none);
+  proto::TrajectoryChunk non_finite = unknown;
+  non_finite.set_rewards(0, std::nanf(""));
+  zmq::message_t m4 = service::ToMessage(non_finite);
+  push.send(m4, zmq::send_flags::none);
+  // A chunk of a registered (fake) actor claiming a policy version the learner never published.
+  service::ControlClient control(&ctx_, Control());
+  proto::Envelope hello;
+  hello.mutable_hello()->set_num_envs(1);
+  hello.mutable_hello()->set_hostname("fake");
+  absl::StatusOr<proto::Envelope> welcome = control.Request(std::move(hello), 5s);
+  ASSERT_TRUE(welcome.ok() && welcome->has_welcome()) << learner.Log();
+  proto::TrajectoryChunk future = unknown;
+  future.set_actor_id(welcome->welcome().actor_id());
+  future.set_env_begin(welcome->welcome().env_begin());
+  future.set_policy_version(1000);
+  zmq::message_t m5 = service::ToMessage(future);
+  push.send(m5, zmq::send_flags::none);
   zmq::message_t junk2("\xff\x00\x12", 3);
   dealer.send(junk2, zmq::send_flags::none);
   ASSERT_TRUE(WaitUntil(
       [&] {
         auto s = Status();
         return s && s->rejected().at("parse") >= 2 && s->rejected().at("protocol") >= 1 &&
-               s->rejected().at("unknown_actor") >= 1;
+               s->rejected().at("unknown_actor") >= 1 && s->rejected().at("shape") >= 1 &&
+               s->rejected().at("non_finite") >= 1 && s->rejected().at("future_version") >= 1;
       },
       10s))
       << learner.Log();
