@@ -76,11 +76,13 @@ class EvalPolicy {
   proto::CheckpointInfo info_;
 };
 
-// Reads or pulls the checkpoint `source` names and validates it. `context` is used only for a
-// learner source (a fresh ControlClient per call).
+// Reads or pulls the checkpoint `source` names and validates it. `context` and `socket_setup`
+// (e.g. CURVE client keys, service::CurveClientSetup) are used only for a learner source (a fresh
+// ControlClient per call).
 absl::StatusOr<std::shared_ptr<const EvalPolicy>> LoadPolicy(
     const CheckpointSource& source, zmq::context_t* context, std::chrono::milliseconds timeout,
-    const std::optional<proto::SimConfig>& sim_override = std::nullopt);
+    const std::optional<proto::SimConfig>& sim_override = std::nullopt,
+    service::ControlClient::SocketSetup socket_setup = nullptr);
 
 }  // namespace avdrl::evaluator
 

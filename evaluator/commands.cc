@@ -229,7 +229,7 @@ absl::Status RunCommand(const RunCommandOptions& o, std::ostream* out) {
   if (!source.ok()) return source.status();
   zmq::context_t context;
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> policy =
-      LoadPolicy(*source, &context, o.timeout, o.eval.sim_override);
+      LoadPolicy(*source, &context, o.timeout, o.eval.sim_override, o.socket_setup);
   if (!policy.ok()) return policy.status();
   absl::StatusOr<Summary> summary = EvaluatePolicy(**policy, o.eval, o.out_dir, out);
   if (!summary.ok()) return summary.status();
@@ -361,7 +361,7 @@ absl::Status FollowCommand(const FollowCommandOptions& o, std::ostream* out) {
     spdlog::info("continuing {} ({} checkpoints already evaluated)", curve_path, rows.size());
   }
   zmq::context_t context;
-  service::ControlClient client(&context, source->endpoint);
+  service::ControlClient client(&context, source->endpoint, o.socket_setup);
   int new_evaluations = 0;
   auto last_new = std::chrono::steady_clock::now();
   std::string last_problem;

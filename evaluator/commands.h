@@ -51,6 +51,7 @@ struct RunCommandOptions {
   std::string checkpoint;  // PATH or tcp://HOST:PORT[@latest|@VERSION]
   std::string out_dir;
   std::chrono::milliseconds timeout{10000};  // deadline of a learner request
+  service::ControlClient::SocketSetup socket_setup;  // e.g. CURVE client keys (learner sources)
   EvaluationOptions eval;
 };
 absl::Status RunCommand(const RunCommandOptions& options, std::ostream* out);
@@ -60,6 +61,7 @@ struct FollowCommandOptions {
   std::string out_dir;     // curve.csv, index.html and one folder v<VERSION>/ per checkpoint
   std::chrono::milliseconds timeout{10000};
   std::chrono::milliseconds poll{10000};     // between two polls
+  service::ControlClient::SocketSetup socket_setup;  // e.g. CURVE client keys
   int max_checkpoints = 0;                   // stop after evaluating this many (0: no limit)
   std::chrono::milliseconds idle_timeout{0}; // stop after this long without a new one (0: never)
   bool stop_when_done = true;                // stop once the learner reports done and its last

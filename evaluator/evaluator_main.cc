@@ -19,6 +19,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/status/status.h"
 #include "common/util/proto_io.h"
+#include "common/service/security.h"
 #include "evaluator/causal_subcommand.h"
 #include "evaluator/commands.h"
 #include "evaluator/trace_io.h"
@@ -136,6 +137,16 @@ int main(int argc, char** argv) {
                     "--follow: write traces and explainability for every checkpoint (default: metrics only)");
   run_cmd->add_flag("--keep-following", keep_following,
                     "--follow: keep polling after the learner reports that it is done");
+  std::string curve_key, curve_server_key;
+  auto* ckey = run_cmd->add_option("--curve-secret-key", curve_key,
+                                   "this client's CURVE key pair (NAME.key from avdrl-keygen), for a "
+                                   "learner with CURVE")
+                   ->check(CLI::ExistingFile);
+  auto* cserver = run_cmd->add_option("--curve-server-key", curve_server_key,
+                                      "the learner's public key (learner.pub)")
+                      ->check(CLI::ExistingFile);
+  ckey->needs(cserver);
+  cserver->needs(ckey);
   AddExplainOptions(run_cmd, &run.eval.explain_options, &run_lane_changes);
 
   // explain
@@ -238,10 +249,18 @@ int main(int argc, char** argv) {
     run.eval.explain = !no_explain;
     run.eval.stop = &g_stop;
     run.timeout = Ms(timeout_s);
+    if (!curve_key.empty()) {
+      absl::StatusOr<avdrl::service::CurveKeyPair> keys = avdrl::service::ReadKeyPairFile(curve_key);
+      if (!keys.ok()) return Report(keys.status());
+      absl::StatusOr<std::string> server = avdrl::service::ReadPublicKeyFile(curve_server_key);
+      if (!server.ok()) return Report(server.status());
+      run.socket_setup = avdrl::service::CurveClientSetup(*keys, *server);
+    }
     if (!follow_endpoint.empty()) {
       follow.learner = follow_endpoint;
       follow.out_dir = run.out_dir;
       follow.timeout = run.timeout;
+      follow.socket_setup = run.socket_setup;
       follow.poll = Ms(poll_s);
       follow.idle_timeout = Ms(idle_timeout_s);
       follow.stop_when_done = !keep_following;

@@ -10,9 +10,9 @@ int main(int argc, char** argv) {
   CLI::App app{
       "avdrl-keygen: writes a CURVE key pair: NAME.key (public and secret key, mode 0600; keep it on\n"
       "the machine that uses it) and NAME.pub (the public key, to hand out). The learner needs\n"
-      "learner.key and the actors' .pub files (--curve-allow); each actor, evaluator or status\n"
-      "client needs its own .key and learner.pub (--curve-server-key). Files use czmq's certificate\n"
-      "layout."};
+      "learner.key and the clients' .pub files (--curve-allow); each actor, avdrl-evaluator run or\n"
+      "avdrl-learner status needs a listed .key and learner.pub (--curve-server-key). Files use czmq's\n"
+      "certificate layout."};
   std::string prefix;
   bool force = false, print = false;
   app.add_option("prefix", prefix, "path without extension, e.g. keys/learner (writes keys/learner.key and .pub; creates keys/)")

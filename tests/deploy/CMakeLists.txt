@@ -21,3 +21,4 @@ foreach(t deploy_secure_service_test deploy_metrics_test deploy_k8s_manifest_tes
   add_dependencies(${t} ${AVDRL_DEPLOY_BINARIES})
 endforeach()
 add_dependencies(deploy_k8s_manifest_test avdrl-evaluator)  # its flags are checked too
+add_dependencies(deploy_secure_service_test avdrl-evaluator)  # it pulls a checkpoint with CURVE

@@ -168,6 +168,25 @@ TEST_F(SecureServiceTest, OnlyListedKeysGetConfigWeightsOrStatus) {
               HasSubstr("exit 1"));
   EXPECT_THAT(Status({"--connect", Endpoint(3)}), HasSubstr("actors alive: 1"));
 
+  // The evaluator pulls a checkpoint with the listed key, and gets nothing without one.
+  learner.Signal(SIGUSR1);
+  ASSERT_TRUE(WaitUntil([&] { return std::filesystem::exists(Path("run/checkpoints/latest.pb")); }, 30s));
+  auto pull = [&](const std::vector<std::string>& keys, const std::string& out) {
+    std::vector<std::string> argv = {Bin("avdrl-evaluator"), "run", "--checkpoint",
+                                     absl::StrCat(Endpoint(2), "@latest"), "--timeout-s", "3",
+                                     "--episodes", "1", "--quiet", "--no-trace", "--out", Path(out)};
+    argv.insert(argv.end(), keys.begin(), keys.end());
+    testing::CommandResult r = RunCommand(argv, 60s);
+    return absl::StrCat("exit ", r.code, "\n", r.output);
+  };
+  EXPECT_THAT(pull({"--curve-secret-key", Path("actor.key"), "--curve-server-key", Path("learner.pub")}, "ev"),
+              HasSubstr("exit 0"));
+  EXPECT_TRUE(std::filesystem::exists(Path("ev/summary.json")));
+  EXPECT_THAT(pull({}, "ev_plain"), HasSubstr("exit 1"));
+  EXPECT_THAT(pull({"--curve-secret-key", Path("intruder.key"), "--curve-server-key", Path("learner.pub")},
+                   "ev_intruder"),
+              HasSubstr("exit 1"));
+
   learner.Signal(SIGTERM);
   EXPECT_EQ(learner.Wait(30s), 0) << learner.Log();
   good.Signal(SIGTERM);
