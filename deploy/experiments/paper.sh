@@ -6,12 +6,15 @@
 #   3. optionally (--seeds 3) two more seeds of the baseline and of the 2-head model;
 #   4. every final model on the same 100 fixed-seed evaluation episodes (Figure 6), attention traces
 #      and explainability (Figures 7, 8) and the causal analyses (Figures 9, 10) of the 2-head model;
-#   5. the reward-over-training figure (Figure 5) and the tables behind docs/reproduction.md.
+#   5. the reward-over-training figure (Figure 5) and the tables behind docs/reproduction.md;
+#   6. the report folder (--report, default OUT/report): every figure with its CSV, the final
+#      checkpoints, the configs, and numbers.md (deploy/experiments/paper_numbers.py), which is
+#      what docs/reproduction.md quotes (docs/reproduction/ is this folder from our run).
 # Each stage is skipped when its output is complete and resumed when it was interrupted, so the
 # script can be run again after a stop.
 #
 #   deploy/experiments/paper.sh [--out runs/paper] [--steps 3000000] [--imitation-steps 200000]
-#                               [--seeds 1|3] [--episodes 100] [--actors 2]
+#                               [--seeds 1|3] [--episodes 100] [--actors 2] [--report DIR]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 bin="$here/build/bin"
@@ -22,6 +25,7 @@ seeds=1
 episodes=100
 actors=2
 eval_seed=1000
+report=""
 
 while (($#)); do
   case "$1" in
@@ -31,10 +35,12 @@ while (($#)); do
     --seeds) seeds=$2; shift 2 ;;
     --episodes) episodes=$2; shift 2 ;;
     --actors) actors=$2; shift 2 ;;
-    -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --report) report=$2; shift 2 ;;
+    -h|--help) sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "paper.sh: unknown argument '$1'" >&2; exit 2 ;;
   esac
 done
+report=${report:-$out/report}
 mkdir -p "$out/configs" "$out/eval" "$out/figures"
 log() { echo "[paper.sh $(date +%H:%M:%S)] $*" >&2; }
 for b in avdrl-learner avdrl-actor avdrl-evaluator; do
@@ -125,6 +131,12 @@ if [ ! -f "$out/causal/done" ] && "$bin/avdrl-evaluator" causal --help >/dev/nul
   "$bin/avdrl-evaluator" causal --trace "$out/eval/attention2" --out "$out/causal" \
     >"$out/causal.log" 2>&1 && touch "$out/causal/done"
 fi
+# The paper analyses head 1; head 2 (which attends to the ego) as a sensitivity check.
+if [ ! -f "$out/causal_head2/done" ] && "$bin/avdrl-evaluator" causal --help >/dev/null 2>&1; then
+  log "causal: the same on head 2"
+  "$bin/avdrl-evaluator" causal --trace "$out/eval/attention2" --head 2 --out "$out/causal_head2" \
+    >"$out/causal_head2.log" 2>&1 && touch "$out/causal_head2/done"
+fi
 
 # --- Figure 5: reward over training ----------------------------------------------------------
 curves="$out/figures/reward_curves.csv"
@@ -151,8 +163,37 @@ set xlabel "PPO environment steps"
 set ylabel "episode return"
 set key bottom right
 set grid
-plot for [m in "${models[*]}"] "< grep '^'.m.',' $curves" using 2:3 with lines lw 2 title m
+plot for [m in "${models[*]}"] "< grep '^".m.",' $curves" using 2:3 with lines lw 2 title m
 EOF
   done
 fi
+# --- The report folder ------------------------------------------------------------------------
+log "report: $report"
+mkdir -p "$report"/{figures,checkpoints,configs}
+cp "$out"/figures/reward_curves.{csv,png} "$report/figures/"
+for f in fig6.png fig6_metrics.csv compare_summary.csv paired_differences.csv; do
+  cp "$out/compare/$f" "$report/figures/$f"
+done
+ex="$out/eval/attention2/explain"
+for f in "$ex"/spatial_h*.png "$ex"/spatial_correlation.csv "$ex"/spatial_points_*.csv "$ex"/temporal_mean_*.png \
+         "$ex"/temporal_mean_*.csv "$ex"/head_summary.png "$ex"/head_summary.csv "$ex"/lane_changes.csv; do
+  [ -f "$f" ] && cp "$f" "$report/figures/attention2_$(basename "$f")"
+done
+first_temporal=$(ls "$ex"/temporal_ep*.png 2>/dev/null | head -1 || true)
+[ -n "$first_temporal" ] && cp "$first_temporal" "${first_temporal%.png}.csv" "$report/figures/" 2>/dev/null || true
+for c in causal causal_head2; do
+  [ -d "$out/$c" ] || continue
+  cp "$out/$c/causal_summary.csv" "$report/figures/${c}_summary.csv"
+  cp "$out/$c/causal_edges.csv" "$report/figures/${c}_edges.csv"
+  for d in "$out/$c"/*/; do
+    [ -f "$d/pag.png" ] && cp "$d/pag.png" "$report/figures/${c}_$(basename "$d").png"
+    [ -f "$d/pag.csv" ] && cp "$d/pag.csv" "$report/figures/${c}_$(basename "$d")_pag.csv"
+  done
+done
+for m in "${models[@]}"; do
+  cp "$out/$m/checkpoints/latest.pb" "$report/checkpoints/$m.pb"
+  cp "$out/configs/$m.pbtxt" "$report/configs/$m.pbtxt"
+done
+python3 "$here/deploy/experiments/paper_numbers.py" "$out" "${models[@]}" >"$report/numbers.md"
+
 log "all done: $out (figures in $out/figures, comparison in $out/compare, evaluations in $out/eval)"

@@ -1,0 +1,170 @@
+#!/usr/bin/env python3
+"""Prints, as Markdown, the numbers behind docs/reproduction.md's claim table, from the output
+folder of deploy/experiments/paper.sh (training metrics, the comparison, the 2-head model's
+explainability and causal analyses). Standard library only.
+
+Usage: paper_numbers.py OUT_DIR [MODEL ...]   (default models: baseline attention1 attention2 attention4)
+"""
+import csv
+import math
+import os
+import sys
+
+
+def rows(path):
+    with open(path, newline='') as f:
+        return list(csv.DictReader(f))
+
+
+def num(text):
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+def training(out, models):
+    print('## Training (metrics.csv)\n')
+    print('| model | PPO env steps | imitation env steps | wall clock | updates | mean return100 over PPO | '
+          'max return100 | final return100 | final crash rate100 |')
+    print('|---|---|---|---|---|---|---|---|---|')
+    for m in models:
+        r = rows(os.path.join(out, m, 'metrics.csv'))
+        # A resumed run repeats the versions after its last checkpoint: the later row wins; the
+        # wall clock is the sum over the runs (wall_s restarts at 0 on a resume).
+        by_version = {}
+        wall, prev, seg = 0.0, -1.0, 0.0
+        for row in r:
+            by_version[int(row['policy_version'])] = row
+            w = num(row['wall_s'])
+            if w < prev:
+                wall += seg
+            seg = prev = w
+        wall += seg
+        ppo = [by_version[v] for v in sorted(by_version) if by_version[v]['phase'] == '2']
+        ret = [num(x['ep_return_mean100']) for x in ppo if not math.isnan(num(x['ep_return_mean100']))]
+        last = ppo[-1]
+        print(f"| {m} | {int(last['env_steps']):,} | {int(last['imitation_env_steps']):,} | "
+              f"{wall / 60:.1f} min | {len(by_version)} | {sum(ret) / len(ret):.1f} | {max(ret):.1f} | "
+              f"{num(last['ep_return_mean100']):.1f} | {num(last['crash_rate100']):.2f} |")
+    print()
+
+
+METRICS = [('ttc_below_1s_ratio', 'TTC < 1 s ratio'), ('min_ttc_s', 'minimum TTC (s)'),
+           ('mean_speed_mps', 'average speed (m/s)'), ('distance_m', 'distance travelled (m)')]
+
+
+def comparison(out):
+    summary = rows(os.path.join(out, 'compare', 'compare_summary.csv'))
+    paired = rows(os.path.join(out, 'compare', 'paired_differences.csv'))
+    labels = []
+    for r in summary:
+        if r['label'] not in labels:
+            labels.append(r['label'])
+    print('## Evaluation: 100 episodes, the same seeds for every model (mean [95% CI])\n')
+    print('| metric | ' + ' | '.join(labels) + ' |')
+    print('|---|' + '---|' * len(labels))
+    for key, name in METRICS:
+        cells = []
+        for label in labels:
+            r = [x for x in summary if x['label'] == label and x['metric'] == key][0]
+            cells.append(f"{num(r['mean']):.4g} [{num(r['ci_low']):.3g}, {num(r['ci_high']):.3g}]")
+        print(f'| {name} | ' + ' | '.join(cells) + ' |')
+    print('\nPaired differences to the baseline (same seeds; mean [95% CI]):\n')
+    others = labels[1:]
+    print('| metric | ' + ' | '.join(f'{x} - {labels[0]}' for x in others) + ' |')
+    print('|---|' + '---|' * len(others))
+    for key, name in METRICS:
+        cells = []
+        for label in others:
+            r = [x for x in paired if x['label'] == label and x['metric'] == key][0]
+            cells.append(f"{num(r['mean_diff']):+.3g} [{num(r['ci_low']):.3g}, {num(r['ci_high']):.3g}]")
+        print(f'| {name} | ' + ' | '.join(cells) + ' |')
+    print()
+
+
+def heads(explain):
+    print('## 2-head model: attention share per slot (head_summary.csv)\n')
+    r = rows(os.path.join(explain, 'head_summary.csv'))
+    print('| slot | presence | head 1 share | head 1 corr. with distance | head 2 share | '
+          'head 2 corr. with distance |')
+    print('|---|---|---|---|---|---|')
+    slots = []
+    for x in r:
+        if x['slot_name'] not in slots:
+            slots.append(x['slot_name'])
+    for s in slots:
+        h = {x['head']: x for x in r if x['slot_name'] == s}
+        print(f"| {s} | {num(h['1']['presence_rate']):.3f} | {num(h['1']['share']):.3f} | "
+              f"{num(h['1']['corr_distance']):.2f} | {num(h['2']['share']):.3f} | "
+              f"{num(h['2']['corr_distance']):.2f} |")
+    print()
+    print('Target-lane leader: Pearson r of attention and normalised distance over the 10 s before '
+          'each lane change (spatial_correlation.csv):\n')
+    print('| subtype | head | points | r |')
+    print('|---|---|---|---|')
+    for x in rows(os.path.join(explain, 'spatial_correlation.csv')):
+        print(f"| {x['type_name']} | {x['head']} | {x['n']} | {num(x['pearson_r']):.2f} |")
+    print()
+
+
+SUBTYPES = [('left_right_to_middle', 'left_leader'), ('left_middle_to_left', 'left_leader'),
+            ('right_left_to_middle', 'right_leader'), ('right_middle_to_right', 'right_leader')]
+
+
+def temporal(explain):
+    print('## 2-head model: mean attention around the lane-change point (temporal_mean_*.csv)\n')
+    print('Target-lane leader and current leader at -10 s, -2 s and -0.2 s (the last step in the '
+          'source lane: from the point on, the slots are those of the new lane, where the target-lane '
+          'leader is the leader), and where in [-10 s, -0.2 s] the target leader\'s mean peaks.\n')
+    print('| subtype | lane changes with data at -10 s / 0 s | head | target leader -10 / -2 / -0.2 s | peak at | '
+          'current leader -10 / -2 / -0.2 s |')
+    print('|---|---|---|---|---|---|')
+    for st, target in SUBTYPES:
+        path = os.path.join(explain, f'temporal_mean_{st}.csv')
+        if not os.path.exists(path):
+            continue
+        r = rows(path)
+
+        def at(t, col):
+            x = [y for y in r if abs(num(y['rel_time_s']) - t) < 1e-6]
+            return num(x[0][col]) if x else math.nan
+        n0 = [y['n'] for y in r if abs(num(y['rel_time_s'])) < 1e-6]
+        counts = f"{r[0]['n']} / {n0[0] if n0 else '?'}"
+        for h in (1, 2):
+            tcol, ccol = f'h{h}_{target}_mean', f'h{h}_leader_mean'
+            pre = [(num(y['rel_time_s']), num(y[tcol])) for y in r if -10 <= num(y['rel_time_s']) < -1e-9]
+            pre = [p for p in pre if not math.isnan(p[1])]
+            peak = max(pre, key=lambda p: p[1]) if pre else (math.nan, math.nan)
+            print(f"| {st} | {counts} | {h} | {at(-10, tcol):.2f} / {at(-2, tcol):.2f} / {at(-0.2, tcol):.2f} | "
+                  f"{peak[0]:.1f} s | {at(-10, ccol):.2f} / {at(-2, ccol):.2f} / {at(-0.2, ccol):.2f} |")
+    print()
+
+
+def causal(causal_dir):
+    print('## 2-head model: ICD (spatial) and TS-ICD (temporal) per subtype, head 1 (causal_summary.csv)\n')
+    print('| analysis | subtype | outcome | lane changes | samples | nodes | left out (no attention) | edges |')
+    print('|---|---|---|---|---|---|---|---|')
+    for x in rows(os.path.join(causal_dir, 'causal_summary.csv')):
+        edges = x['pag'] if x['pag'] else ('none' if x['outcome'] == 'ok' else x['message'])
+        print(f"| {x['analysis']} | {x['type_name']} | {x['outcome']} | {x['lane_changes']} | {x['samples']} | "
+              f"{x['nodes']} | {x['excluded_slots']} | {edges} |")
+    print()
+
+
+def main():
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    out = sys.argv[1]
+    models = sys.argv[2:] or ['baseline', 'attention1', 'attention2', 'attention4']
+    training(out, models)
+    comparison(out)
+    explain = os.path.join(out, 'eval', 'attention2', 'explain')
+    heads(explain)
+    temporal(explain)
+    if os.path.exists(os.path.join(out, 'causal', 'causal_summary.csv')):
+        causal(os.path.join(out, 'causal'))
+
+
+if __name__ == '__main__':
+    main()
