@@ -7,6 +7,7 @@
 #include <string>
 
 #include "CLI/CLI.hpp"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/sim/env.h"
 #include "common/sim/replay.h"
@@ -14,6 +15,7 @@
 #include "common/sim/spawn.h"
 #include "common/sim/vec_env.h"
 #include "common/util/proto_io.h"
+#include "proto/run.pb.h"
 #include "proto/sim.pb.h"
 
 namespace avdrl::sim {
@@ -48,7 +50,15 @@ int RunRolloutCommand(const std::string& config_path, uint64_t seed, int episode
                       const std::string& policy, double throttle, double steering) {
   proto::SimConfig config;
   if (!config_path.empty()) {
-    if (absl::Status st = ReadTextProtoFile(config_path, &config); !st.ok()) return Fail(st);
+    // A SimConfig, or a RunConfig (e.g. deploy/configs/paper.pbtxt), whose sim section is used.
+    if (absl::Status st = ReadTextProtoFile(config_path, &config); !st.ok()) {
+      proto::RunConfig run;
+      if (!ReadTextProtoFile(config_path, &run).ok()) {
+        return Fail(absl::InvalidArgumentError(absl::StrCat(
+            st.message(), " (nor is it a RunConfig with a sim section)")));
+      }
+      config = run.sim();
+    }
   }
   absl::StatusOr<SimParams> params = SimParams::FromProto(config);
   if (!params.ok()) return Fail(params.status());
@@ -146,7 +156,7 @@ int main(int argc, char** argv) {
   std::string policy = "idm";
   double throttle = 0, steering = 0;
   CLI::App* rollout = app.add_subcommand("rollout", "run whole episodes and print statistics");
-  rollout->add_option("--config", config, "SimConfig in protobuf text format (default: built-in)")
+  rollout->add_option("--config", config, "SimConfig, or a RunConfig whose sim section is used, in protobuf text format (default: built-in)")
       ->check(CLI::ExistingFile);
   rollout->add_option("--seed", seed, "seed of the first episode")->capture_default_str();
   rollout->add_option("--episodes", episodes, "number of episodes")

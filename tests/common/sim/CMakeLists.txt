@@ -6,3 +6,9 @@ endforeach()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_bench.cc)
   avdrl_add_benchmark(sim_bench SOURCES sim_bench.cc DEPS avdrl_sim)
 endif()
+
+# The avdrl-sim command line (flags, config forms, errors).
+if(TARGET avdrl-sim)
+  add_test(NAME sim_cli_test
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:avdrl-sim> ${PROJECT_SOURCE_DIR})
+endif()
