@@ -28,6 +28,16 @@ using testing::FreePort;
 using testing::Process;
 using testing::WaitUntil;
 
+// A process's resident memory in KiB (VmRSS of /proc/PID/status); -1 if it cannot be read.
+int64_t RssKb(pid_t pid) {
+  std::ifstream in(absl::StrCat("/proc/", pid, "/status"));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) return std::stoll(line.substr(6));
+  }
+  return -1;
+}
+
 class ServiceTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -337,8 +347,19 @@ TEST_F(ServiceTest, ASlowLearnerSlowsTheActorsDown) {
   ASSERT_TRUE(WaitUntil([&] { return lead() > 0; }, 20s)) << learner.Log();
   std::this_thread::sleep_for(3s);
   const int64_t early = lead();
+  const int64_t learner_rss_early = RssKb(learner.pid()), actor_rss_early = RssKb(actor.pid());
   std::this_thread::sleep_for(4s);
   const int64_t late = lead();
+  const int64_t learner_rss_late = RssKb(learner.pid()), actor_rss_late = RssKb(actor.pid());
+  // Memory stays bounded too: what is queued does not grow (8 MiB of slack for allocator noise;
+  // unbounded queues would grow by the actor's whole output, ~166 B per step).
+  // (Not under AddressSanitizer, whose quarantine of freed memory grows the RSS by design.)
+  ASSERT_GT(learner_rss_early, 0);
+  ASSERT_GT(actor_rss_early, 0);
+#if !defined(__SANITIZE_ADDRESS__)
+  EXPECT_LT(learner_rss_late, learner_rss_early + 8 * 1024) << learner_rss_early << " -> " << learner_rss_late;
+  EXPECT_LT(actor_rss_late, actor_rss_early + 8 * 1024) << actor_rss_early << " -> " << actor_rss_late;
+#endif
   auto s = Status();
   ASSERT_TRUE(s.has_value());
   // Without back-pressure the actor (thousands of steps/s) would be tens of thousands of steps
