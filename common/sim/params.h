@@ -1,7 +1,10 @@
 // SimParams: the simulator's immutable parameters, validated once from a proto::SimConfig.
 //
 // Every number here comes from the config (whose defaults are highway-env's); derived quantities
-// (time step, frames per policy step, controller gains) are computed once in FromProto.
+// (time step, frames per policy step, controller gains) are computed once in FromProto. The few
+// numbers highway-env itself hard-codes rather than configures (create_random's spacing formula,
+// the lane-end and neighbour-search margins, the heading-command clip) are named constants in
+// spawn.cc and traffic.cc.
 #ifndef AVDRL_COMMON_SIM_PARAMS_H_
 #define AVDRL_COMMON_SIM_PARAMS_H_
 
