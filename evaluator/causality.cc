@@ -100,6 +100,12 @@ void Analyze(const Eigen::MatrixXd& samples, int window, const CausalTraceOption
                         : absl::StrCat("no slot received attention in the ", what);
     return;
   }
+  if (nodes < 2) {  // one node: no pair to test, no graph to draw
+    r->outcome = CausalOutcome::kTooFewSamples;
+    r->message = absl::StrCat("only one slot (", r->variables[0], ") received attention in the ", what,
+                              "; a graph needs two");
+    return;
+  }
   if (n < r->min_samples) {
     r->outcome = CausalOutcome::kTooFewSamples;
     r->message = absl::StrCat(

@@ -135,7 +135,7 @@ const char* CausalKindName(CausalKind kind);  // "spatial", "temporal"
 enum class CausalOutcome {
   kOk,
   kNoLaneChanges,
-  kTooFewSamples,  // fewer samples than nodes + 2, or no slot with attention
+  kTooFewSamples,  // fewer samples than nodes + 2, or fewer than 2 slots with attention
   kFailed,         // the CI tests failed (e.g. a singular correlation sub-matrix)
 };
 const char* CausalOutcomeName(CausalOutcome outcome);  // "ok", "no_lane_changes", ...

@@ -372,6 +372,23 @@ TEST(CausalAnalysis, NoAttentionAtAll) {
   EXPECT_EQ(r.message, "no slot received attention in the 20 steps from 1 lane changes");
 }
 
+TEST(CausalAnalysis, OneSlotWithAttentionIsTooFewForAGraph) {
+  // All the weight on the leader at every step: one node, nothing to test.
+  std::vector<int> lanes(40, 1);
+  for (int t = 0; t < 20; ++t) lanes[t] = 2;
+  proto::EpisodeTrace ep = test::LaneEpisode(0, lanes, kHeads, 0.2);
+  SlotWeights w{};
+  w[sim::kSlotLeader] = 1.0;
+  for (int t = 0; t < 39; ++t) test::SetAttention(&ep, t, 0, w);
+  CausalCollector c = MakeCollector(test::MakeHeader(kHeads, 0.2), CausalTraceOptions());
+  c.AddEpisode(ep);
+  const SubtypeCausality r = AnalyzeSpatialCausality(c, LaneChangeType::kLeftFromRight);
+  EXPECT_EQ(r.outcome, CausalOutcome::kTooFewSamples);
+  EXPECT_EQ(r.slots, (std::vector<int>{sim::kSlotLeader}));
+  EXPECT_EQ(r.message, "only one slot (leader) received attention in the 20 steps from 1 lane changes; "
+                       "a graph needs two");
+}
+
 bool HaveGraphviz() {
   std::string output;
   return RunProcess({"dot", "-V"}, "", std::chrono::seconds(10), &output).ok();
