@@ -359,6 +359,9 @@ TEST_F(ServiceTest, ASlowLearnerSlowsTheActorsDown) {
 #if !defined(__SANITIZE_ADDRESS__)
   EXPECT_LT(learner_rss_late, learner_rss_early + 8 * 1024) << learner_rss_early << " -> " << learner_rss_late;
   EXPECT_LT(actor_rss_late, actor_rss_early + 8 * 1024) << actor_rss_early << " -> " << actor_rss_late;
+#else
+  (void)learner_rss_late;
+  (void)actor_rss_late;
 #endif
   auto s = Status();
   ASSERT_TRUE(s.has_value());
