@@ -190,7 +190,11 @@ for c in causal causal_head2; do
     [ -f "$d/pag.csv" ] && cp "$d/pag.csv" "$report/figures/${c}_$(basename "$d")_pag.csv"
   done
 done
-for m in "${models[@]}"; do
+extra=()
+if ((seeds > 1)); then
+  for s in $(seq 1 $((seeds - 1))); do extra+=("baseline-s$s" "attention2-s$s"); done
+fi
+for m in "${models[@]}" "${extra[@]}"; do
   cp "$out/$m/checkpoints/latest.pb" "$report/checkpoints/$m.pb"
   cp "$out/configs/$m.pbtxt" "$report/configs/$m.pbtxt"
 done

@@ -23,6 +23,17 @@ def num(text):
         return math.nan
 
 
+def wall_minutes(metric_rows):
+    """Training wall clock: the sum over the runs of a run dir (wall_s restarts on a resume)."""
+    wall, prev, seg = 0.0, -1.0, 0.0
+    for row in metric_rows:
+        w = num(row['wall_s'])
+        if w < prev:
+            wall += seg
+        seg = prev = w
+    return (wall + seg) / 60
+
+
 def training(out, models):
     print('## Training (metrics.csv)\n')
     print('| model | PPO env steps | imitation env steps | wall clock | updates | mean return100 over PPO | '
@@ -152,6 +163,40 @@ def causal(causal_dir):
     print()
 
 
+def seeds(out):
+    """Baseline and 2-head model over the seeds paper.sh --seeds trained (seed 0 = the main run)."""
+    groups = [('baseline', ['baseline', 'baseline-s1', 'baseline-s2']),
+              ('attention2', ['attention2', 'attention2-s1', 'attention2-s2'])]
+    have = [(g, [m for m in ms if os.path.exists(os.path.join(out, 'eval', m, 'summary.json'))])
+            for g, ms in groups]
+    if all(len(ms) < 2 for _, ms in have):
+        return
+    import json
+    print('## Seeds: baseline and 2-head model (paper.sh --seeds)\n')
+    print('| run | wall clock | mean return100 over PPO | ' + ' | '.join(name for _, name in METRICS) +
+          ' | crash rate | off-road rate |')
+    print('|---|---|---|' + '---|' * (len(METRICS) + 2))
+    for group, ms in have:
+        values = {k: [] for k, _ in METRICS}
+        for m in ms:
+            r = rows(os.path.join(out, m, 'metrics.csv'))
+            by_version = {int(x['policy_version']): x for x in r}
+            ret = [num(by_version[v]['ep_return_mean100']) for v in sorted(by_version)
+                   if by_version[v]['phase'] == '2' and not math.isnan(num(by_version[v]['ep_return_mean100']))]
+            with open(os.path.join(out, 'eval', m, 'summary.json')) as f:
+                summary = json.load(f)['metrics']
+            cells = []
+            for k, _ in METRICS:
+                values[k].append(summary[k]['mean'])
+                cells.append(f"{summary[k]['mean']:.4g}")
+            print(f"| {m} | {wall_minutes(r):.1f} min | {sum(ret) / len(ret):.1f} | " + ' | '.join(cells) +
+                  f" | {summary['crash_rate']['mean']:.2f} | {summary['offroad_rate']['mean']:.2f} |")
+        if len(ms) > 1:
+            cells = [f"{min(values[k]):.4g} - {max(values[k]):.4g}" for k, _ in METRICS]
+            print(f"| {group}: range over {len(ms)} seeds | | | " + ' | '.join(cells) + ' | | |')
+    print()
+
+
 def main():
     if len(sys.argv) < 2:
         sys.exit(__doc__)
@@ -164,6 +209,7 @@ def main():
     temporal(explain)
     if os.path.exists(os.path.join(out, 'causal', 'causal_summary.csv')):
         causal(os.path.join(out, 'causal'))
+    seeds(out)
 
 
 if __name__ == '__main__':
