@@ -41,22 +41,13 @@ def training(out, models):
     print('|---|---|---|---|---|---|---|---|---|')
     for m in models:
         r = rows(os.path.join(out, m, 'metrics.csv'))
-        # A resumed run repeats the versions after its last checkpoint: the later row wins; the
-        # wall clock is the sum over the runs (wall_s restarts at 0 on a resume).
-        by_version = {}
-        wall, prev, seg = 0.0, -1.0, 0.0
-        for row in r:
-            by_version[int(row['policy_version'])] = row
-            w = num(row['wall_s'])
-            if w < prev:
-                wall += seg
-            seg = prev = w
-        wall += seg
+        # A resumed run repeats the versions after its last checkpoint: the later row wins.
+        by_version = {int(row['policy_version']): row for row in r}
         ppo = [by_version[v] for v in sorted(by_version) if by_version[v]['phase'] == '2']
         ret = [num(x['ep_return_mean100']) for x in ppo if not math.isnan(num(x['ep_return_mean100']))]
         last = ppo[-1]
         print(f"| {m} | {int(last['env_steps']):,} | {int(last['imitation_env_steps']):,} | "
-              f"{wall / 60:.1f} min | {len(by_version)} | {sum(ret) / len(ret):.1f} | {max(ret):.1f} | "
+              f"{wall_minutes(r):.1f} min | {len(by_version)} | {sum(ret) / len(ret):.1f} | {max(ret):.1f} | "
               f"{num(last['ep_return_mean100']):.1f} | {num(last['crash_rate100']):.2f} |")
     print()
 
