@@ -6,6 +6,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "common/nn/model_spec.h"
 #include "common/service/endpoint.h"
 #include "common/util/proto_io.h"
@@ -97,6 +98,44 @@ absl::StatusOr<proto::CheckpointReply> PullCheckpoint(service::ControlClient* cl
     return absl::InternalError(absl::StrCat("the learner's reply for ", what, " has no checkpoint"));
   }
   return std::move(*reply->mutable_checkpoint());
+}
+
+absl::StatusOr<ScriptedDriver> ParseScriptedDriver(const std::string& name) {
+  if (name == "idm") return ScriptedDriver::kIdm;
+  if (name == "random") return ScriptedDriver::kRandom;
+  return absl::InvalidArgumentError(absl::StrCat("no scripted policy '", name, "' (there are: ",
+                                                 absl::StrJoin(ScriptedDriverNames(), ", "), ")"));
+}
+
+const char* ScriptedDriverName(ScriptedDriver driver) {
+  switch (driver) {
+    case ScriptedDriver::kIdm: return "idm";
+    case ScriptedDriver::kRandom: return "random";
+  }
+  return "?";
+}
+
+std::vector<std::string> ScriptedDriverNames() { return {"idm", "random"}; }
+
+absl::StatusOr<std::shared_ptr<EvalPolicy>> EvalPolicy::CreateScripted(ScriptedDriver driver,
+                                                                     const proto::SimConfig& sim_config) {
+  absl::StatusOr<sim::SimParams> params = sim::SimParams::FromProto(sim_config);
+  if (!params.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("simulator config: ", params.status().message()));
+  }
+  std::shared_ptr<EvalPolicy> p(new EvalPolicy());
+  p->scripted_ = driver;
+  p->sim_ = *params;
+  p->sim_config_ = sim_config;
+  proto::CheckpointInfo& info = p->info_;
+  info.set_source(absl::StrCat("policy ", ScriptedDriverName(driver)));
+  info.set_scripted_policy(ScriptedDriverName(driver));
+  info.set_architecture(driver == ScriptedDriver::kIdm
+                            ? "scripted IDM ego (IDM throttle, lane keeping, no lane changes)"
+                            : "scripted random ego (uniform actions)");
+  info.set_attention_heads(0);
+  info.set_parameter_count(0);
+  return p;
 }
 
 absl::StatusOr<std::shared_ptr<EvalPolicy>> EvalPolicy::Create(

@@ -47,7 +47,19 @@ absl::StatusOr<proto::CheckpointReply> PullCheckpoint(service::ControlClient* cl
                                                       std::optional<int64_t> version,
                                                       std::chrono::milliseconds timeout);
 
-// A validated policy with the simulator it is evaluated in. Immutable and shareable by threads.
+// The simulator's scripted egos (common/sim/scripted_policy.h), which the evaluator drives in place
+// of a checkpoint to put a reference row beside the learned models.
+enum class ScriptedDriver {
+  kIdm,     // IDM throttle toward the ego's initial speed, lane keeping, no lane changes
+  kRandom,  // uniform actions in [-1, 1]^2, from episode k's noise generator
+};
+// "idm" / "random"; InvalidArgument listing the names otherwise.
+absl::StatusOr<ScriptedDriver> ParseScriptedDriver(const std::string& name);
+const char* ScriptedDriverName(ScriptedDriver driver);
+std::vector<std::string> ScriptedDriverNames();
+
+// A validated policy with the simulator it is evaluated in: a network from a checkpoint, or a
+// scripted driver. Immutable and shareable by threads.
 class EvalPolicy {
  public:
   // Checks the checkpoint (`what` names it in errors): a model spec that nn::ValidateModelSpec
@@ -58,18 +70,26 @@ class EvalPolicy {
       proto::Checkpoint checkpoint, const std::string& what,
       const std::optional<proto::SimConfig>& sim_override = std::nullopt);
 
+  // A scripted ego in the simulator `sim_config` (InvalidArgument when it does not validate). Its
+  // info names the driver (scripted_policy) and has no attention heads or parameters.
+  static absl::StatusOr<std::shared_ptr<EvalPolicy>> CreateScripted(ScriptedDriver driver,
+                                                                     const proto::SimConfig& sim_config);
+
+  // The driver when the policy is scripted; then net() and params() must not be used.
+  const std::optional<ScriptedDriver>& scripted() const { return scripted_; }
   const nn::PolicyNet<float>& net() const { return *net_; }
   const float* params() const { return params_.data(); }
   const sim::SimParams& sim() const { return sim_; }
   const proto::SimConfig& sim_config() const { return sim_config_; }
   const proto::CheckpointInfo& info() const { return info_; }
   proto::CheckpointInfo* mutable_info() { return &info_; }
-  int attention_heads() const { return net_->attention_heads(); }
+  int attention_heads() const { return net_ ? net_->attention_heads() : 0; }
 
  private:
   EvalPolicy() = default;
 
   std::optional<nn::PolicyNet<float>> net_;
+  std::optional<ScriptedDriver> scripted_;
   std::vector<float> params_;
   sim::SimParams sim_{};
   proto::SimConfig sim_config_;

@@ -11,6 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "common/rl/presets.h"
 #include "common/service/control_client.h"
 #include "common/util/csv.h"
 #include "evaluator/output_file.h"
@@ -42,6 +43,7 @@ absl::Status MakeDir(const std::string& dir) {
 }
 
 std::string DefaultLabel(const proto::CheckpointInfo& c) {
+  if (!c.scripted_policy().empty()) return c.scripted_policy();
   const std::string arch =
       c.attention_heads() > 0 ? absl::StrCat("attention-", c.attention_heads(), "h") : "baseline";
   return absl::StrCat(arch, "@v", c.policy_version());
@@ -223,13 +225,36 @@ absl::StatusOr<Summary> EvaluatePolicy(const EvalPolicy& policy, const Evaluatio
   return WriteRunOutputs(r, out_dir, out);
 }
 
+absl::StatusOr<std::shared_ptr<const EvalPolicy>> LoadScripted(const RunCommandOptions& o) {
+  absl::StatusOr<ScriptedDriver> driver = ParseScriptedDriver(o.policy);
+  if (!driver.ok()) return absl::InvalidArgumentError(absl::StrCat("--policy: ", driver.status().message()));
+  proto::SimConfig sim;
+  if (o.eval.sim_override) {
+    sim = *o.eval.sim_override;
+  } else {
+    absl::StatusOr<proto::RunConfig> paper = rl::LoadPreset("paper");
+    if (!paper.ok()) return paper.status();
+    sim = paper->sim();
+  }
+  absl::StatusOr<std::shared_ptr<EvalPolicy>> p = EvalPolicy::CreateScripted(*driver, sim);
+  if (!p.ok()) return p.status();
+  return std::shared_ptr<const EvalPolicy>(std::move(*p));
+}
+
 absl::Status RunCommand(const RunCommandOptions& o, std::ostream* out) {
   if (o.out_dir.empty()) return absl::InvalidArgumentError("--out is required");
-  absl::StatusOr<CheckpointSource> source = ParseCheckpointSource(o.checkpoint);
-  if (!source.ok()) return source.status();
+  if (o.policy.empty() == o.checkpoint.empty()) {
+    return absl::InvalidArgumentError("give one of --checkpoint or --policy");
+  }
+  absl::StatusOr<std::shared_ptr<const EvalPolicy>> policy;
   zmq::context_t context;
-  absl::StatusOr<std::shared_ptr<const EvalPolicy>> policy =
-      LoadPolicy(*source, &context, o.timeout, o.eval.sim_override, o.socket_setup);
+  if (!o.policy.empty()) {
+    policy = LoadScripted(o);
+  } else {
+    absl::StatusOr<CheckpointSource> source = ParseCheckpointSource(o.checkpoint);
+    if (!source.ok()) return source.status();
+    policy = LoadPolicy(*source, &context, o.timeout, o.eval.sim_override, o.socket_setup);
+  }
   if (!policy.ok()) return policy.status();
   absl::StatusOr<Summary> summary = EvaluatePolicy(**policy, o.eval, o.out_dir, out);
   if (!summary.ok()) return summary.status();

@@ -49,6 +49,9 @@ absl::StatusOr<Summary> EvaluatePolicy(const EvalPolicy& policy, const Evaluatio
 
 struct RunCommandOptions {
   std::string checkpoint;  // PATH or tcp://HOST:PORT[@latest|@VERSION]
+  // A scripted ego instead of a checkpoint ("idm", "random": ParseScriptedDriver), evaluated in
+  // eval.sim_override, or the paper's highway (the sim section of the preset "paper") without one.
+  std::string policy;
   std::string out_dir;
   std::chrono::milliseconds timeout{10000};  // deadline of a learner request
   service::ControlClient::SocketSetup socket_setup;  // e.g. CURVE client keys (learner sources)

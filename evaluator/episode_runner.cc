@@ -14,6 +14,7 @@
 #include "common/nn/model_spec.h"
 #include "common/sim/env.h"
 #include "common/sim/observation.h"
+#include "common/sim/scripted_policy.h"
 
 namespace avdrl::evaluator {
 namespace {
@@ -75,8 +76,7 @@ uint64_t SplitMix64(uint64_t x) {
 
 proto::EpisodeTrace RunEpisode(const EvalPolicy& policy, int k, const EpisodeOptions& options) {
   const sim::SimParams& p = policy.sim();
-  const nn::PolicyNet<float>& net = policy.net();
-  const int heads = net.attention_heads();
+  const int heads = policy.attention_heads();
   const uint64_t seed = options.seed + static_cast<uint64_t>(k);
   sim::HighwayEnv env(&p);
   env.Reset(seed);
@@ -98,19 +98,33 @@ proto::EpisodeTrace RunEpisode(const EvalPolicy& policy, int k, const EpisodeOpt
     sim::ObserveSlots(p, env.traffic(), slots, obs);
     step->mutable_observation()->Add(obs, obs + sim::kObsSize);
 
-    net.Infer(policy.params(), obs, 1, &ws, &out);
-    float action[nn::kActionDim] = {out.mean(0, 0), out.mean(1, 0)};
-    if (options.stochastic) {
-      nn::SampleGaussian(out.mean.data(), out.log_std.data(), nn::kActionDim, &noise, action);
+    sim::EgoAction executed;
+    if (policy.scripted()) {
+      // A scripted ego: no network, no value estimate (nan), no attention. It steps the simulator
+      // with its exact (double) action, as avdrl-sim rollout does; the trace keeps it as float.
+      executed = *policy.scripted() == ScriptedDriver::kIdm ? sim::IdmEgoAction(env, p.ego_initial_speed_mps)
+                                                            : sim::RandomEgoAction(&noise);
+      step->set_value(std::numeric_limits<float>::quiet_NaN());
+      step->set_raw_throttle(static_cast<float>(executed.throttle));
+      step->set_raw_steering(static_cast<float>(executed.steering));
+      step->set_throttle(static_cast<float>(executed.throttle));
+      step->set_steering(static_cast<float>(executed.steering));
+    } else {
+      policy.net().Infer(policy.params(), obs, 1, &ws, &out);
+      float action[nn::kActionDim] = {out.mean(0, 0), out.mean(1, 0)};
+      if (options.stochastic) {
+        nn::SampleGaussian(out.mean.data(), out.log_std.data(), nn::kActionDim, &noise, action);
+      }
+      for (int i = 0; i < heads * sim::kObsRows; ++i) step->add_attention(out.attention(i, 0));
+      step->set_value(out.value(0, 0));
+      step->set_raw_throttle(action[0]);
+      step->set_raw_steering(action[1]);
+      step->set_throttle(nn::ClipAction(action[0]));
+      step->set_steering(nn::ClipAction(action[1]));
+      executed = sim::EgoAction{step->throttle(), step->steering()};
     }
-    for (int i = 0; i < heads * sim::kObsRows; ++i) step->add_attention(out.attention(i, 0));
-    step->set_value(out.value(0, 0));
-    step->set_raw_throttle(action[0]);
-    step->set_raw_steering(action[1]);
-    step->set_throttle(nn::ClipAction(action[0]));
-    step->set_steering(nn::ClipAction(action[1]));
 
-    const sim::StepResult r = env.Step(sim::EgoAction{step->throttle(), step->steering()});
+    const sim::StepResult r = env.Step(executed);
     step->set_reward(r.reward);
     step->set_ttc_s(r.ttc_s);
     step->set_terminated(r.terminated);

@@ -22,6 +22,7 @@ avdrl_add_library(avdrl_evaluator
   PUBLIC_DEPS
     avdrl_causal
     avdrl_nn
+    avdrl_rl
     avdrl_proto
     avdrl_service
     avdrl_sim

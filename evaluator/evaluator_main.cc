@@ -3,6 +3,7 @@
 //
 //   avdrl-evaluator run --checkpoint PATH|tcp://HOST:PORT[@latest|@VERSION] --out DIR [...]
 //   avdrl-evaluator run --follow tcp://HOST:PORT --out DIR [...]
+//   avdrl-evaluator run --policy idm|random [--sim-config SIM.pbtxt] --out DIR [...]
 //   avdrl-evaluator explain --trace DIR|FILE --out DIR
 //   avdrl-evaluator compare DIR1 DIR2 ... --out DIR
 //   avdrl-evaluator trace-csv --trace DIR|FILE --out FILE.csv
@@ -104,7 +105,12 @@ int main(int argc, char** argv) {
   auto* follow_opt = run_cmd->add_option(
       "--follow", follow_endpoint,
       "tcp://LEARNER:PORT: evaluate every new checkpoint and append it to DIR/curve.csv");
+  auto* policy_opt = run_cmd->add_option(
+      "--policy", run.policy,
+      "evaluate a scripted ego instead of a checkpoint: idm (IDM throttle, lane keeping, no lane "
+      "changes) or random; in --sim-config, or the paper's highway (preset paper) without it");
   ckpt_opt->excludes(follow_opt);
+  policy_opt->excludes(ckpt_opt)->excludes(follow_opt);
   run_cmd->add_option("--out", run.out_dir, "output folder")->required();
   run_cmd->add_option("--episodes", run.eval.episodes, "episodes per checkpoint")
       ->capture_default_str()->check(CLI::Range(1, 1000000));
@@ -232,8 +238,8 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, OnSignal);
 
   if (*run_cmd) {
-    if (run.checkpoint.empty() && follow_endpoint.empty()) {
-      std::cerr << "avdrl-evaluator run: give --checkpoint or --follow\n";
+    if (run.checkpoint.empty() && follow_endpoint.empty() && run.policy.empty()) {
+      std::cerr << "avdrl-evaluator run: give --checkpoint, --policy or --follow\n";
       return 2;
     }
     if (absl::Status st = ParseLaneChanges(run_lane_changes, &run.eval.explain_options); !st.ok()) {

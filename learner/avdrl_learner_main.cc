@@ -8,13 +8,14 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_cat.h"
 #include "common/rl/config.h"
+#include "common/rl/config_flags.h"
 #include "common/service/control_client.h"
 #include "common/service/endpoint.h"
 #include "common/service/metrics_http.h"
 #include "common/service/security.h"
 #include "common/service/service_metrics.h"
 #include "learner/learner.h"
-#include "learner/presets.h"
+#include "common/rl/presets.h"
 #include "learner/status_client.h"
 #include "spdlog/sinks/basic_file_sink.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
@@ -106,6 +107,9 @@ int main(int argc, char** argv) {
                  "override learner.control_local_bind: an extra control endpoint without CURVE, "
                  "loopback only (a sidecar evaluator, status on this machine)");
 
+  avdrl::rl::ConfigOverrides overrides;
+  avdrl::rl::AddConfigOverrideFlags(&app, &overrides);
+
   CLI::App* status = app.add_subcommand("status", "print a running learner's live state");
   std::string connect;
   bool json = false;
@@ -140,10 +144,17 @@ int main(int argc, char** argv) {
     return Fail("--run-dir and one of --config / --preset are required (or use the status "
                 "subcommand); see --help");
   }
+  if (total_env_steps > 0) {
+    overrides.sets.insert(overrides.sets.begin(), absl::StrCat("train.total_env_steps=", total_env_steps));
+  }
   absl::StatusOr<avdrl::proto::RunConfig> config =
-      preset.empty() ? avdrl::rl::LoadRunConfig(config_path) : avdrl::learner::LoadPreset(preset);
+      preset.empty() ? avdrl::rl::LoadRunConfig(config_path, overrides) : avdrl::rl::LoadPreset(preset);
   if (!config.ok()) return Fail(std::string(config.status().message()));
-  if (total_env_steps > 0) config->mutable_train()->set_total_env_steps(total_env_steps);
+  if (!preset.empty()) {
+    if (absl::Status s = avdrl::rl::ApplyConfigOverrides(overrides, "preset " + preset, &*config); !s.ok()) {
+      return Fail(std::string(s.message()));
+    }
+  }
   avdrl::proto::LearnerConfig* lc = config->mutable_learner();
   if (!trajectory_bind.empty()) lc->set_trajectory_bind(trajectory_bind);
   if (!weights_bind.empty()) lc->set_weights_bind(weights_bind);
@@ -184,6 +195,9 @@ int main(int argc, char** argv) {
   auto log = std::make_shared<spdlog::logger>("learner", spdlog::sinks_init_list{console, file});
   log->flush_on(spdlog::level::info);
   spdlog::set_default_logger(log);
+  if (!overrides.empty()) {
+    log->info("config {} with {}", preset.empty() ? config_path : "preset " + preset, overrides.ToString());
+  }
   if (insecure && !curve) log->warn("--insecure: traffic to and from this learner is not encrypted");
   if (auto_resume) {
     log->info("--auto-resume: {}", resume ? "continuing the run from checkpoints/latest.pb"

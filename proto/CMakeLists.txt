@@ -6,7 +6,7 @@ file(MAKE_DIRECTORY ${AVDRL_PROTO_OUT})
 
 # The schema files, in dependency order. Files not written yet are skipped.
 set(AVDRL_PROTO_FILES sim.proto)
-foreach(f model.proto train.proto service.proto run.proto checkpoint.proto wire.proto eval.proto)
+foreach(f model.proto train.proto service.proto run.proto checkpoint.proto wire.proto eval.proto sweep.proto)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${f})
     list(APPEND AVDRL_PROTO_FILES ${f})
   endif()

@@ -249,7 +249,7 @@ std::string TestsJson(const CausalAnalysis& a) {
   bool first = true;
   for (int i = 0; i < pag.num_nodes(); ++i) {
     for (int j = i + 1; j < pag.num_nodes(); ++j) {
-      // Every pair, as causality-lab's SeparationSet (and shared/data/icd): [] for adjacent ones.
+      // Every pair, as causality-lab's SeparationSet (and tests/data/icd): [] for adjacent ones.
       absl::StrAppend(&out, first ? "\n" : ",\n", "    ",
                       JsonString(absl::StrCat(names[i], "|", names[j])), ": ",
                       JsonNames(names, a.result.sepsets.Get(i, j)));

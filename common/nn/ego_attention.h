@@ -1,4 +1,4 @@
-// Multi-head ego-attention (rl-agents' EgoAttention, ../shared/specs/highway-env.md section 10.2).
+// Multi-head ego-attention (rl-agents' EgoAttention, docs/model.md section 4.2).
 //
 // Given the ego row's embedding e0 and the other rows' embeddings e_1..e_{N-1} (D each):
 //   q = Wq e0,  k_j = Wk e_j,  v_j = Wv e_j          (bias-free; j = 0..N-1, the ego included)

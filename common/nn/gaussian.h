@@ -2,7 +2,7 @@
 // summed over the action dimensions, entropy, their gradients, and seeded sampling.
 //
 // Actions are sampled unclipped; ClipAction maps them into the simulator's [-1, 1] box for
-// stepping, and the unclipped action is what is stored and scored (../shared/specs/ppo.md 6.3).
+// stepping, and the unclipped action is what is stored and scored (docs/training.md section 12.3).
 // The float functions are out of line and used by actors and learner alike, so a stored
 // behaviour log-prob and the learner's recomputation on the same weights are the same bits.
 #ifndef AVDRL_COMMON_NN_GAUSSIAN_H_

@@ -1,5 +1,5 @@
-// Parameter initialisation (SB3's ortho_init, ../shared/specs/ppo.md 6.1): every weight tensor is
-// orthogonal (torch.nn.init.orthogonal_) times its tensor-table gain (sqrt 2 for hidden layers,
+// Parameter initialisation (SB3's ortho_init, docs/training.md section 12.2): every weight tensor
+// is orthogonal (torch.nn.init.orthogonal_) times its tensor-table gain (sqrt 2 for hidden layers,
 // 0.01 for the policy output, 1 for the value output), biases are 0 and log_std is the spec's
 // log_std_init. The random numbers come from one sim::Rng seeded with `seed`, consumed tensor by
 // tensor in table order (docs/model.md gives the exact procedure).

@@ -8,7 +8,7 @@
 namespace avdrl::nn {
 namespace {
 
-// Orthogonal-init gains (SB3 ActorCriticPolicy with ortho_init: ../shared/specs/ppo.md 6.1).
+// Orthogonal-init gains (SB3 ActorCriticPolicy with ortho_init: docs/training.md section 12.2).
 const double kHiddenGain = std::sqrt(2.0);  // feature extractor and head hidden layers
 constexpr double kPolicyOutputGain = 0.01;  // action_net
 constexpr double kValueOutputGain = 1.0;    // value_net

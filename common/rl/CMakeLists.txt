@@ -1,7 +1,20 @@
 # avdrl_rl: rollout batches, GAE, the PPO and imitation updates, rollout collection, configs,
 # checkpoints and the one-process trainer; avdrl-train.
+# The presets: deploy/configs/<name>.pbtxt, compiled in (reconfigured when one changes). A new
+# preset is a new file there and a name here.
+set(AVDRL_PRESETS paper paper_baseline)
+set(AVDRL_PRESET_ENTRIES "")
+foreach(name IN LISTS AVDRL_PRESETS)
+  set(file ${PROJECT_SOURCE_DIR}/deploy/configs/${name}.pbtxt)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${file})
+  file(READ ${file} text)
+  string(APPEND AVDRL_PRESET_ENTRIES "    {\"${name}\", R\"avdrl_preset(${text})avdrl_preset\"},\n")
+endforeach()
+configure_file(presets.cc.in ${CMAKE_CURRENT_BINARY_DIR}/presets.cc @ONLY)
+
 avdrl_add_library(avdrl_rl
   SOURCES
+    ${CMAKE_CURRENT_BINARY_DIR}/presets.cc
     checkpoint.cc
     collector.cc
     config.cc

@@ -9,6 +9,9 @@
 
 #include "CLI/CLI.hpp"
 #include "common/rl/config.h"
+#include "common/rl/config_flags.h"
+#include "common/rl/presets.h"
+#include "absl/strings/str_join.h"
 #include "common/rl/trainer.h"
 #include "spdlog/sinks/basic_file_sink.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
@@ -25,7 +28,8 @@ void OnSignal(int) { g_stop.store(true); }
 int main(int argc, char** argv) {
   CLI::App app{
       "avdrl-train: train a driving policy with PPO in one process.\n"
-      "Reads a RunConfig (protobuf text, e.g. deploy/configs/paper.pbtxt), steps train.num_envs\n"
+      "Reads a RunConfig (protobuf text, e.g. deploy/configs/paper.pbtxt, or a built-in --preset),\n"
+      "changed by --set FIELD=VALUE and --seed N, steps train.num_envs\n"
       "highway environment copies for train.steps_per_env steps per update, and trains with PPO\n"
       "(after an imitation stage when train.expert_checkpoint is set). Writes into the run dir:\n"
       "  config.pbtxt        the config of the run\n"
@@ -36,8 +40,13 @@ int main(int argc, char** argv) {
       "Ctrl-C finishes the current update, writes a checkpoint and exits; --resume continues."};
   std::string config_path, run_dir;
   bool resume = false;
-  app.add_option("--config", config_path, "RunConfig in protobuf text format")
-      ->required()->check(CLI::ExistingFile);
+  std::string preset;
+  auto* config_opt =
+      app.add_option("--config", config_path, "RunConfig in protobuf text format")->check(CLI::ExistingFile);
+  app.add_option("--preset", preset,
+                 "a built-in RunConfig instead of --config: " + absl::StrJoin(avdrl::rl::PresetNames(), ", ") +
+                     " (deploy/configs/<name>.pbtxt)")
+      ->excludes(config_opt);
   app.add_option("--run-dir", run_dir, "folder for the run's outputs (created if missing)")->required();
   app.add_flag("--resume", resume,
                "continue the run in --run-dir from checkpoints/latest.pb (the config may only "
@@ -48,9 +57,21 @@ int main(int argc, char** argv) {
                  "train.total_env_steps (and so a linear learning-rate schedule) unchanged; "
                  "--resume continues")
       ->check(CLI::NonNegativeNumber);
+  avdrl::rl::ConfigOverrides overrides;
+  avdrl::rl::AddConfigOverrideFlags(&app, &overrides);
   CLI11_PARSE(app, argc, argv);
 
-  absl::StatusOr<avdrl::proto::RunConfig> config = avdrl::rl::LoadRunConfig(config_path);
+  if (config_path.empty() == preset.empty()) {
+    std::cerr << "avdrl-train: error: give one of --config or --preset (see --help)\n";
+    return 1;
+  }
+  absl::StatusOr<avdrl::proto::RunConfig> config =
+      preset.empty() ? avdrl::rl::LoadRunConfig(config_path, overrides) : avdrl::rl::LoadPreset(preset);
+  if (config.ok() && !preset.empty()) {
+    if (absl::Status s = avdrl::rl::ApplyConfigOverrides(overrides, "preset " + preset, &*config); !s.ok()) {
+      config = s;
+    }
+  }
   if (!config.ok()) {
     std::cerr << "avdrl-train: error: " << config.status().message() << "\n";
     return 1;
@@ -70,6 +91,9 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
 
+  if (!overrides.empty()) {
+    log->info("config {} with {}", preset.empty() ? config_path : "preset " + preset, overrides.ToString());
+  }
   avdrl::rl::TrainerOptions options;
   options.run_dir = run_dir;
   options.resume = resume;

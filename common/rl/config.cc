@@ -133,12 +133,46 @@ absl::Status ValidateRunConfig(const proto::RunConfig& config) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<proto::RunConfig> LoadRunConfig(const std::string& path) {
+std::string ConfigOverrides::ToString() const {
+  std::string out;
+  for (const std::string& a : sets) absl::StrAppend(&out, out.empty() ? "" : " ", "--set ", a);
+  if (seed) absl::StrAppend(&out, out.empty() ? "" : " ", "--seed ", *seed);
+  return out;
+}
+
+absl::Status ApplyConfigOverrides(const ConfigOverrides& overrides, const std::string& source,
+                                  proto::RunConfig* config) {
+  const proto::RunConfig original = *config;
+  for (const std::string& a : overrides.sets) {
+    if (absl::Status s = SetTextProtoField(a, config); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("--set ", s.message()));
+    }
+  }
+  if (overrides.seed) config->mutable_train()->set_seed(*overrides.seed);
+  const absl::Status full = ValidateRunConfig(*config);
+  if (full.ok()) return full;
+  // Blame the first override after which the config fails the same way, when there is one.
+  proto::RunConfig partial = original;
+  if (ValidateRunConfig(partial).ok()) {
+    for (const std::string& a : overrides.sets) {
+      (void)SetTextProtoField(a, &partial);
+      const absl::Status s = ValidateRunConfig(partial);
+      if (s.ok()) continue;
+      if (s.message() == full.message()) {
+        return absl::InvalidArgumentError(absl::StrCat("--set ", a, ": ", full.message()));
+      }
+      break;
+    }
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat(source, overrides.empty() ? "" : absl::StrCat(" with ", overrides.ToString()), ": ",
+                   full.message()));
+}
+
+absl::StatusOr<proto::RunConfig> LoadRunConfig(const std::string& path, const ConfigOverrides& overrides) {
   proto::RunConfig config;
   if (absl::Status s = ReadTextProtoFile(path, &config); !s.ok()) return s;
-  if (absl::Status s = ValidateRunConfig(config); !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat(path, ": ", s.message()));
-  }
+  if (absl::Status s = ApplyConfigOverrides(overrides, path, &config); !s.ok()) return s;
   return config;
 }
 

@@ -1,5 +1,5 @@
 // Generalised advantage estimation (Schulman et al. 2016) as Stable-Baselines3 computes it, with
-// truncation bootstrapped and termination not (../shared/specs/ppo.md 6.1):
+// truncation bootstrapped and termination not (docs/training.md sections 3 and 12.1):
 //   next value of step t:  V(s_{t+1}) when the episode goes on (last_values[e] after the last step),
 //                          final_values[t] when truncated and not terminated, 0 when terminated
 //   delta_t = r_t + gamma * next value - V(s_t)

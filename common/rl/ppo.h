@@ -1,5 +1,5 @@
-// The PPO update (Stable-Baselines3's PPO.train, ../shared/specs/ppo.md): GAE over a rollout
-// batch, then num_epochs passes over it in shuffled minibatches, each a step of Adam on
+// The PPO update (Stable-Baselines3's PPO.train, docs/training.md sections 3 and 12): GAE over a
+// rollout batch, then num_epochs passes over it in shuffled minibatches, each a step of Adam on
 //   loss = policy_loss + ent_coef * (-entropy) + vf_coef * value_loss
 //   policy_loss = -mean(min(A r, A clip(r, 1 - eps, 1 + eps))),  r = exp(log pi(a|s) - log pi_old)
 //   value_loss  = mean((R - V')^2),  V' = V, or V_old + clip(V - V_old, -eps_vf, eps_vf)
@@ -109,7 +109,7 @@ struct PpoStats {
   int epochs = 0;                 // epochs started
   bool early_stopped = false;
   // max |r - 1| on the first minibatch of the first epoch: exactly 0 when the batch's log-probs
-  // come from the current parameters (the reconstruction check of ../shared/specs/ppo.md 6.3).
+  // come from the current parameters (the reconstruction check of docs/training.md section 12.3).
   double first_minibatch_max_abs_ratio_deviation = 0;
 };
 

@@ -1,6 +1,6 @@
 // HighwayEnv: one episode of the highway with the continuous-action ego, as highway-env's
-// AbstractEnv/HighwayEnv run it (../shared/specs/highway-env.md sections 5-6), plus the paper's
-// observation and reward.
+// AbstractEnv/HighwayEnv run it (docs/simulator.md section 10), plus the paper's observation and
+// reward (sections 11-13).
 //
 // The environment owns the episode protocol: the clock, the policy-step / sub-step loop,
 // `terminated` (crash, or off-road when offroad_terminal) kept apart from `truncated` (time limit),

@@ -1,5 +1,5 @@
 // Random scene creation: highway-env's Vehicle.create_random / IDMVehicle.randomize_behavior and
-// HighwayEnv._create_vehicles (../shared/specs/highway-env.md sections 2.3 and 4.6).
+// HighwayEnv._create_vehicles (docs/simulator.md section 9).
 #ifndef AVDRL_COMMON_SIM_SPAWN_H_
 #define AVDRL_COMMON_SIM_SPAWN_H_
 

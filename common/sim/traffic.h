@@ -1,6 +1,6 @@
 // The traffic scene of a straight multi-lane highway: vehicles, their lanes, the neighbour search,
 // IDM + MOBIL decisions, the kinematic bicycle step and collisions. A port of highway-env's Road,
-// Vehicle, ControlledVehicle and IDMVehicle (../shared/specs/highway-env.md sections 1-4).
+// Vehicle, ControlledVehicle and IDMVehicle (docs/simulator.md sections 2-8).
 //
 // Immutable parameters (SimParams) are kept apart from the mutable, copyable state (Traffic), so a
 // scene can be branched by copying it. Nothing here draws random numbers; spawning is in spawn.h.

@@ -15,6 +15,14 @@ namespace avdrl {
 absl::Status ParseTextProto(absl::string_view text, const std::string& source_name,
                             google::protobuf::Message* msg);
 
+// Sets one singular scalar field of `msg` from an assignment "PATH=VALUE", PATH being field names
+// joined by '.' from `msg` down (e.g. "ppo.learning_rate=1e-4", "model.architecture=ARCH_MLP").
+// VALUE is read as protobuf text reads it: numbers (inf and nan included; the caller validates
+// ranges), enum names or numbers, true/false, and strings with or without quotes. Errors
+// (InvalidArgument) name the assignment and what is wrong: no '=', an unknown field (listing the
+// fields that exist there), a section or repeated field, a value of the wrong type.
+absl::Status SetTextProtoField(absl::string_view assignment, google::protobuf::Message* msg);
+
 // Reads `path` and parses it as above.
 absl::Status ReadTextProtoFile(const std::string& path, google::protobuf::Message* msg);
 

@@ -5,6 +5,7 @@
 #   deploy/hosts/run.sh --hosts FILE [--config C.pbtxt | --preset NAME] [--total-env-steps N]
 #                       [--run-dir DIR] [--keys DIR] [--bin DIR] [--port-base P] [--logs DIR]
 #                       [--ssh "ssh -o BatchMode=yes"] [--resume] [--dry-run]
+#                       [--set FIELD=VALUE]... [--seed N]    (avdrl-learner's config overrides)
 #
 # Hosts file, one process group a line ('#' comments):
 #   learner HOST [ADDRESS]             ADDRESS: where the actors reach the learner (default HOST)
@@ -32,14 +33,17 @@ logs=""
 ssh_cmd="ssh -o BatchMode=yes -o ConnectTimeout=10"
 resume="--auto-resume"
 dry_run=0
+overrides=()
 
-usage() { sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
 while (($#)); do
   case "$1" in
     --hosts) hosts_file=$2; shift 2 ;;
     --config) config=$2; preset=""; shift 2 ;;
     --preset) preset=$2; config=""; shift 2 ;;
     --total-env-steps) total_steps=$2; shift 2 ;;
+    --set) overrides+=(--set "$2"); shift 2 ;;
+    --seed) overrides+=(--seed "$2"); shift 2 ;;
     --run-dir) run_dir=$2; shift 2 ;;
     --keys) keys=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
@@ -83,6 +87,7 @@ control="tcp://$learner_addr:$((port_base + 2))"
 learner_args=("$bin/avdrl-learner")
 if [ -n "$config" ]; then learner_args+=(--config "$config"); else learner_args+=(--preset "$preset"); fi
 [ -z "$total_steps" ] || learner_args+=(--total-env-steps "$total_steps")
+learner_args+=("${overrides[@]}")
 learner_args+=(--run-dir "$run_dir" "$resume"
   --trajectory-bind "tcp://0.0.0.0:$port_base" --weights-bind "tcp://0.0.0.0:$((port_base + 1))"
   --control-bind "tcp://0.0.0.0:$((port_base + 2))" --metrics-bind "0.0.0.0:$((port_base + 3))")

@@ -42,7 +42,7 @@ data:
       log_std_init: 0
     }
 
-    # PPO with Stable-Baselines3's defaults (../shared/specs/ppo.md 6.1); every field is listed so the
+    # PPO with Stable-Baselines3's defaults (docs/training.md section 12.1); every field is listed so the
     # preset reads on its own.
     ppo {
       learning_rate: 3e-4

@@ -3,7 +3,11 @@
 # Ctrl-C (or SIGTERM) stops them all cleanly: the learner writes a final checkpoint.
 #
 #   deploy/local/run.sh [--config C.pbtxt | --preset NAME] [--total-env-steps N] [--run-dir D]
+#                       [--set FIELD=VALUE]... [--seed N]
 #                       [--actors N] [--envs E] [--resume] [--port-base P] [--no-eval] [--bin DIR]
+#
+# --set and --seed change the config as avdrl-learner's flags of the same names do (repeatable
+# --set FIELD=VALUE with a RunConfig field path, e.g. --set ppo.learning_rate=1e-4).
 #
 # Defaults: the paper preset built into avdrl-learner (deploy/configs/paper.pbtxt: the 2-head
 # attention model, PPO), run dir runs/local-<time>, 1 actor per core with the run's env copies
@@ -23,13 +27,16 @@ eval=1
 bin="$here/build/bin"
 eval_episodes=20
 extra_learner=()
+overrides=()
 
-usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
 while (($#)); do
   case "$1" in
     --config) config=$2; preset=""; shift 2 ;;
     --preset) preset=$2; config=""; shift 2 ;;
     --total-env-steps) total_steps=$2; shift 2 ;;
+    --set) overrides+=(--set "$2"); shift 2 ;;
+    --seed) overrides+=(--seed "$2"); shift 2 ;;
     --run-dir) run_dir=$2; shift 2 ;;
     --actors) actors=$2; shift 2 ;;
     --envs) envs=$2; shift 2 ;;
@@ -54,6 +61,7 @@ else
   source_args=(--preset "$preset")
 fi
 [ -z "$total_steps" ] || source_args+=(--total-env-steps "$total_steps")
+source_args+=("${overrides[@]}")
 mkdir -p "$run_dir/logs"
 
 control="tcp://127.0.0.1:$((port_base + 2))"

@@ -2,6 +2,10 @@
 # One heterogeneous Slurm job: component 0 runs the learner, component 1 runs the actors.
 #
 #   sbatch deploy/slurm/avdrl.sbatch                  (edit the #SBATCH lines for your cluster first)
+#   sbatch deploy/slurm/avdrl.sbatch --set ppo.learning_rate=1e-4 --seed 3
+#
+# Arguments after the script are avdrl-learner's config overrides: --set FIELD=VALUE (repeatable)
+# and --seed N; a requeued job gets them again.
 #
 # Environment (exported into the job; defaults in brackets):
 #   AVDRL_BIN            folder with avdrl-learner / avdrl-actor             [$SLURM_SUBMIT_DIR/build/bin]
@@ -68,6 +72,14 @@ log "job ${SLURM_JOB_ID:-?} (restart $restarts): learner on $learner_node ($lear
 source_args=()
 if [ -n "${AVDRL_CONFIG:-}" ]; then source_args=(--config "$AVDRL_CONFIG"); else source_args=(--preset "${AVDRL_PRESET:-paper}"); fi
 [ -z "${AVDRL_TOTAL_ENV_STEPS:-}" ] || source_args+=(--total-env-steps "$AVDRL_TOTAL_ENV_STEPS")
+while (($#)); do
+  case "$1" in
+    --set|--seed)
+      [ $# -ge 2 ] || { log "error: $1 needs a value"; exit 2; }
+      source_args+=("$1" "$2"); shift 2 ;;
+    *) log "error: unknown argument '$1' (this script takes --set FIELD=VALUE and --seed N)"; exit 2 ;;
+  esac
+done
 learner_security=(--insecure)
 actor_security=()
 if [ -n "$keys" ]; then

@@ -20,7 +20,7 @@
 #include "google/protobuf/util/message_differencer.h"
 #include "gtest/gtest.h"
 #include "learner/learner.h"
-#include "learner/presets.h"
+#include "common/rl/presets.h"
 #include "tests/deploy/deploy_util.h"
 #include "yaml-cpp/yaml.h"
 
@@ -191,7 +191,7 @@ TEST_F(K8sManifestTest, TheConfigIsThePaperPresetWithTheContainersPorts) {
   const proto::RunConfig c = Config();
   EXPECT_TRUE(rl::ValidateRunConfig(c).ok()) << rl::ValidateRunConfig(c);
   EXPECT_TRUE(learner::ValidateServiceConfig(c).ok()) << learner::ValidateServiceConfig(c);
-  absl::StatusOr<proto::RunConfig> paper = learner::LoadPreset("paper");
+  absl::StatusOr<proto::RunConfig> paper = rl::LoadPreset("paper");
   ASSERT_TRUE(paper.ok());
   proto::RunConfig a = c, b = *paper;
   a.clear_learner();

@@ -1,6 +1,6 @@
 // deploy/slurm/avdrl.sbatch on a real Slurm cluster started by the test from Debian's packages
 // (munged, slurmctld and two slurmd on this machine, every file in a temporary folder; the settings
-// of ../shared/specs/slurm.md). The heterogeneous job trains with CURVE on, gets the USR1 that
+// of docs/deployment.md section 3.1). The heterogeneous job trains with CURVE on, gets the USR1 that
 // --signal=B:USR1@90 sends before a time limit, checkpoints, requeues itself, and the rerun resumes
 // from that checkpoint. Skipped (with the reason) where Slurm is not installed or cannot start.
 #include <unistd.h>

@@ -1,4 +1,4 @@
-// `avdrl-evaluator causal`: the file forms on the shared worked examples (identical pag.csv), the
+// `avdrl-evaluator causal`: the file forms on the worked examples (tests/data/icd) (identical pag.csv), the
 // trace form end to end (files, report, the section in the run's report), and every error.
 #include "evaluator/causal_subcommand.h"
 
@@ -24,8 +24,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Shared(const std::string& name) {
-  return absl::StrCat(AVDRL_SOURCE_DIR, "/../shared/data/icd/", name);
+std::string IcdExample(const std::string& name) {
+  return absl::StrCat(AVDRL_SOURCE_DIR, "/tests/data/icd/", name);
 }
 
 std::vector<std::string> Lines(const std::string& text) {
@@ -59,15 +59,15 @@ class WorkedExample : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(WorkedExample, CorrelationAndDataGiveTheExpectedPag) {
   const std::string name = GetParam();
-  const std::string expected = Read(Shared(name + "_icd_pag.csv"));
+  const std::string expected = Read(IcdExample(name + "_icd_pag.csv"));
   const std::vector<std::string> names = ExpectedNames(expected);
   // n: the samples behind the matrix, the data file's rows.
-  const int64_t n = static_cast<int64_t>(Lines(Read(Shared(name + "_data.csv"))).size()) - 1;
+  const int64_t n = static_cast<int64_t>(Lines(Read(IcdExample(name + "_data.csv"))).size()) - 1;
   ASSERT_EQ(n, 5000);
   const std::string dir = test::TempDir(name);
 
   CausalCommandFlags corr;
-  corr.corr = Shared(name + "_corr.csv");
+  corr.corr = IcdExample(name + "_corr.csv");
   corr.n = absl::StrCat(n);
   corr.names = absl::StrJoin(names, ",");
   corr.out = dir + "/corr";
@@ -83,7 +83,7 @@ TEST_P(WorkedExample, CorrelationAndDataGiveTheExpectedPag) {
   }
 
   CausalCommandFlags data;
-  data.data = Shared(name + "_data.csv");
+  data.data = IcdExample(name + "_data.csv");
   data.alpha = "0.01";
   data.out = dir + "/data";
   ASSERT_TRUE(CausalCommand(data, nullptr).ok());
@@ -145,8 +145,8 @@ TEST(CausalCommand, FileFormErrors) {
   CausalCommandFlags f;
   f.out = dir + "/o";
   ExpectError(f, absl::StatusCode::kInvalidArgument, "give exactly one of --data X.csv or --corr R.csv");
-  f.data = Shared("w1_chain_data.csv");
-  f.corr = Shared("w1_chain_corr.csv");
+  f.data = IcdExample("w1_chain_data.csv");
+  f.corr = IcdExample("w1_chain_corr.csv");
   ExpectError(f, absl::StatusCode::kInvalidArgument, "give exactly one of --data X.csv or --corr R.csv");
   f.data.reset();
   ExpectError(f, absl::StatusCode::kInvalidArgument, "--corr needs --n N");
@@ -166,7 +166,7 @@ TEST(CausalCommand, FileFormErrors) {
   ExpectError(f, absl::StatusCode::kInvalidArgument, "--out DIR is required");
   CausalCommandFlags t;
   t.temporal = true;
-  t.series = Shared("w1_chain_data.csv");
+  t.series = IcdExample("w1_chain_data.csv");
   t.out = dir + "/t";
   ExpectError(t, absl::StatusCode::kInvalidArgument, "--temporal needs --window W");
   t.window = "1";
@@ -184,7 +184,7 @@ TEST(CausalCommand, FileFormErrors) {
   ExpectError(asym, absl::StatusCode::kInvalidArgument, "symmetric");
   // Without Graphviz: NotFound, the other four files written.
   CausalCommandFlags nodot;
-  nodot.corr = Shared("w1_chain_corr.csv");
+  nodot.corr = IcdExample("w1_chain_corr.csv");
   nodot.n = "5000";
   nodot.out = dir + "/nodot";
   nodot.dot = "avdrl-no-such-dot";

@@ -47,14 +47,13 @@ cmp -s "$T/att/trace.csv" "$T/t.csv" || fail "trace-csv differs from run --trace
 
 # causal: a shared worked example through the binary (the tests in causal_subcommand_test compare
 # every example), and the trace form on the run above, linked from its report.
-ICD="$(dirname "$0")/../../../shared/data/icd"
-if [ -r "$ICD/w4_y_structure_corr.csv" ]; then
-  "$EVAL" causal --corr "$ICD/w4_y_structure_corr.csv" --n 5000 --names X1,X2,Y,Z --alpha 0.01 \
-    --out "$T/icd" > "$T/icd.txt"
-  tail -n +2 "$T/icd/pag.csv" | cmp -s - <(tail -n +2 "$ICD/w4_y_structure_icd_pag.csv") \
-    || fail "causal --corr: pag.csv differs from the worked example"
-  grep -q "Y --> Z" "$T/icd.txt" || fail "causal --corr did not print the edges"
-fi
+ICD="$(dirname "$0")/../data/icd"
+[ -r "$ICD/w4_y_structure_corr.csv" ] || fail "missing test data $ICD/w4_y_structure_corr.csv"
+"$EVAL" causal --corr "$ICD/w4_y_structure_corr.csv" --n 5000 --names X1,X2,Y,Z --alpha 0.01 \
+  --out "$T/icd" > "$T/icd.txt"
+tail -n +2 "$T/icd/pag.csv" | cmp -s - <(tail -n +2 "$ICD/w4_y_structure_icd_pag.csv") \
+  || fail "causal --corr: pag.csv differs from the worked example"
+grep -q "Y --> Z" "$T/icd.txt" || fail "causal --corr did not print the edges"
 "$EVAL" causal --trace "$T/att" --out "$T/att/causal" > "$T/causal.txt" 2> /dev/null
 for f in index.html causal_summary.csv causal_edges.csv; do
   [ -s "$T/att/causal/$f" ] || fail "causal --trace did not write $f"

@@ -123,9 +123,9 @@ class CausalCommandTest : public ::testing::Test {
 
 TEST_F(CausalCommandTest, CorrelationMatrixInput) {
   const testing::Json expected =
-      ReadJsonFile(testing::SharedIcdDataPath("w2_discriminating_path_icd_pag.json"));
+      ReadJsonFile(testing::IcdExamplePath("w2_discriminating_path_icd_pag.json"));
   absl::StatusOr<CausalCommandOptions> options = ParseCausalCommandArgs(
-      {"--corr", testing::SharedIcdDataPath("w2_discriminating_path_corr.csv"), "--n", "5000",
+      {"--corr", testing::IcdExamplePath("w2_discriminating_path_corr.csv"), "--n", "5000",
        "--names", "D,A,B,C", "--alpha=0.01", "--out", Path("out")});
   ASSERT_TRUE(options.ok()) << options.status();
   ASSERT_TRUE(RunCausal(*options).ok());
@@ -134,9 +134,9 @@ TEST_F(CausalCommandTest, CorrelationMatrixInput) {
 
 TEST_F(CausalCommandTest, DataInput) {
   const testing::Json expected =
-      ReadJsonFile(testing::SharedIcdDataPath("w3_latent_bidirected_icd_pag.json"));
+      ReadJsonFile(testing::IcdExamplePath("w3_latent_bidirected_icd_pag.json"));
   absl::StatusOr<CausalCommandOptions> options = ParseCausalCommandArgs(
-      {"--data", testing::SharedIcdDataPath("w3_latent_bidirected_data.csv"), "--out", Path("out")});
+      {"--data", testing::IcdExamplePath("w3_latent_bidirected_data.csv"), "--out", Path("out")});
   ASSERT_TRUE(options.ok()) << options.status();
   EXPECT_EQ(options->alpha, kDefaultAlpha);
   const absl::Status status = RunCausal(*options);
@@ -188,7 +188,7 @@ TEST_F(CausalCommandTest, TemporalInput) {
 
 TEST_F(CausalCommandTest, MissingGraphvizStillWritesTheOtherFiles) {
   absl::StatusOr<CausalCommandOptions> options = ParseCausalCommandArgs(
-      {"--corr", testing::SharedIcdDataPath("w1_chain_corr.csv"), "--n", "5000", "--out",
+      {"--corr", testing::IcdExamplePath("w1_chain_corr.csv"), "--n", "5000", "--out",
        Path("out")});
   ASSERT_TRUE(options.ok());
   options->dot_program = Path("no-such-dot");

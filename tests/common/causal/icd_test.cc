@@ -1,4 +1,4 @@
-// ICD on the spec's worked examples (shared/data/icd) and on the perfect-oracle DAG of
+// ICD on the worked examples (tests/data/icd) and on the perfect-oracle DAG of
 // causality-lab's notebook.
 #include "common/causal/icd.h"
 
@@ -28,7 +28,7 @@ struct Example {
 };
 
 Example LoadExample(const std::string& stem) {
-  absl::StatusOr<std::string> text = ReadFile(testing::SharedIcdDataPath(stem + "_icd_pag.json"));
+  absl::StatusOr<std::string> text = ReadFile(testing::IcdExamplePath(stem + "_icd_pag.json"));
   EXPECT_TRUE(text.ok()) << text.status();
   absl::StatusOr<testing::Json> json = testing::ParseJson(*text);
   EXPECT_TRUE(json.ok()) << json.status();
@@ -83,7 +83,7 @@ class CausalWorkedExampleTest : public ::testing::TestWithParam<std::string> {};
 TEST_P(CausalWorkedExampleTest, FromTheCorrelationMatrix) {
   const Example e = LoadExample(GetParam());
   absl::StatusOr<CsvTable> corr =
-      ReadNumericCsv(testing::SharedIcdDataPath(GetParam() + "_corr.csv"), /*has_header=*/false);
+      ReadNumericCsv(testing::IcdExamplePath(GetParam() + "_corr.csv"), /*has_header=*/false);
   ASSERT_TRUE(corr.ok()) << corr.status();
   const Eigen::MatrixXd r = ToMatrix(*corr);
   ASSERT_TRUE(ValidateCorrelationMatrix(r).ok());
@@ -96,7 +96,7 @@ TEST_P(CausalWorkedExampleTest, FromTheCorrelationMatrix) {
 TEST_P(CausalWorkedExampleTest, FromTheData) {
   const Example e = LoadExample(GetParam());
   absl::StatusOr<CsvTable> data =
-      ReadNumericCsv(testing::SharedIcdDataPath(GetParam() + "_data.csv"), /*has_header=*/true);
+      ReadNumericCsv(testing::IcdExamplePath(GetParam() + "_data.csv"), /*has_header=*/true);
   ASSERT_TRUE(data.ok()) << data.status();
   EXPECT_EQ(data->header, e.names);
   ASSERT_EQ(static_cast<std::int64_t>(data->rows.size()), e.n);

@@ -4,7 +4,7 @@
 // reference's PAG and its CI-test counts per conditioning-set size exactly.
 //
 // The cases were produced by running causality-lab (commit 812235d, with the half-edge fix of
-// spec section 5.6 in TS-ICD) on Python 3.11; see data/README.md.
+// the TS-ICD fix of docs/causal.md, "Where we differ") on Python 3.11; see data/README.md.
 #include <cstdio>
 #include <cstdlib>
 #include <map>

@@ -162,8 +162,8 @@ bool Json::Has(absl::string_view key) const {
 
 absl::StatusOr<Json> ParseJson(absl::string_view text) { return JsonParser(text).Parse(); }
 
-std::string SharedIcdDataPath(absl::string_view name) {
-  return absl::StrCat(AVDRL_SOURCE_DIR, "/../shared/data/icd/", name);
+std::string IcdExamplePath(absl::string_view name) {
+  return absl::StrCat(AVDRL_SOURCE_DIR, "/tests/data/icd/", name);
 }
 
 std::string TestDataPath(absl::string_view name) {

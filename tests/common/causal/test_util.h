@@ -1,5 +1,5 @@
 // Test helpers for the causal library: a minimal JSON reader (for the worked-example files and our
-// tests.json), file paths of the shared data, and the reader of causality-lab reference cases.
+// tests.json), file paths of the worked examples, and the reader of causality-lab reference cases.
 #ifndef AVDRL_TESTS_COMMON_CAUSAL_TEST_UTIL_H_
 #define AVDRL_TESTS_COMMON_CAUSAL_TEST_UTIL_H_
 
@@ -33,8 +33,8 @@ struct Json {
 
 absl::StatusOr<Json> ParseJson(absl::string_view text);
 
-// The shared worked examples: AVDRL_SOURCE_DIR "/../shared/data/icd/" + name.
-std::string SharedIcdDataPath(absl::string_view name);
+// The worked ICD examples: AVDRL_SOURCE_DIR "/tests/data/icd/" + name (tests/data/icd/README.md).
+std::string IcdExamplePath(absl::string_view name);
 // Our own test data: AVDRL_SOURCE_DIR "/tests/common/causal/data/" + name.
 std::string TestDataPath(absl::string_view name);
 

@@ -175,7 +175,7 @@ HighwayRollout CollectHighway(int heads, int steps, int envs, uint64_t seed) {
   return r;
 }
 
-// The reconstruction check of ../shared/specs/ppo.md 6.3: on the first minibatch of the first
+// The reconstruction check of docs/training.md section 12.3: on the first minibatch of the first
 // epoch the learner's log-probs equal the collector's bit for bit, so every ratio is exactly 1.
 TEST(PpoUpdaterTest, RatioIsExactlyOneOnTheFirstMinibatch) {
   for (int heads : {0, 2}) {

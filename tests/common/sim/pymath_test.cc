@@ -39,7 +39,7 @@ TEST(PyMod, HasTheSignOfTheDivisor) {
   EXPECT_DOUBLE_EQ(PyMod(-0.25, 1.0), 0.75);
   EXPECT_DOUBLE_EQ(PyMod(1.25, 1.0), 0.25);
   EXPECT_EQ(PyMod(2.0, 1.0), 0.0);
-  // Golden from the spec: IDMVehicle's timer at (130, 0).
+  // Golden value (docs/simulator.md section 16): IDMVehicle's timer at (130, 0).
   EXPECT_EQ(PyMod((130.0 + 0.0) * kPi, 1.0), 0.40704496667308376);
 }
 

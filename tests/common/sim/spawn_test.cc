@@ -1,4 +1,4 @@
-// Random spawning: the seed-independent parts of highway-env's create_random (spec section 2.3).
+// Random spawning: the seed-independent parts of highway-env's create_random (docs/simulator.md section 9).
 #include "common/sim/spawn.h"
 
 #include <algorithm>

@@ -1,5 +1,5 @@
-// The traffic model against the spec's golden values and its quirks, one test per quirk
-// (../shared/specs/highway-env.md sections 1-4).
+// The traffic model against highway-env's golden values (docs/simulator.md section 16) and its quirks, one test per quirk
+// (docs/simulator.md sections 2-8; golden values in section 16).
 #include "common/sim/traffic.h"
 
 #include <cmath>
