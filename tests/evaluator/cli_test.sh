@@ -45,7 +45,40 @@ cmp -s "$T/att/episodes.csv" "$T/explain/episodes.csv" || fail "explain's metric
 "$EVAL" trace-csv --trace "$T/att/trace.pb" --out "$T/t.csv"
 cmp -s "$T/att/trace.csv" "$T/t.csv" || fail "trace-csv differs from run --trace-csv"
 
-# causal: a shared worked example through the binary (the tests in causal_subcommand_test compare
+# --policy idm: the scripted IDM ego on the paper's highway (no --sim-config) gives, episode by
+# episode, what avdrl-sim rollout prints for the same seed (episode k is seed S + k); the run has
+# the same files as a checkpoint's and names the driver.
+SIM="$(dirname "$EVAL")/avdrl-sim"
+PAPER_SIM="$(dirname "$0")/../../deploy/configs/paper_sim.pbtxt"
+"$EVAL" run --policy idm --episodes 3 --seed 1000 --threads 2 --quiet --out "$T/idm" > "$T/idm.txt" 2> /dev/null
+grep -q "^idm: 3 episodes" "$T/idm.txt" || fail "--policy idm summary: $(cat "$T/idm.txt")"
+for f in episodes.csv summary.json run_info.pbtxt trace.pb index.html; do
+  [ -s "$T/idm/$f" ] || fail "--policy idm did not write $f"
+done
+grep -q "scripted IDM ego" "$T/idm/index.html" || fail "--policy idm report does not name the driver"
+grep -q 'scripted_policy: "idm"' "$T/idm/run_info.pbtxt" || fail "run_info.pbtxt does not record the driver"
+cols=$(head -1 "$T/idm/episodes.csv")
+col() { echo "$cols" | tr ',' '\n' | grep -nx "$1" | cut -d: -f1; }
+c_ret=$(col episode_return); c_len=$(col length); c_dist=$(col distance_m); c_crash=$(col crashed)
+for k in 0 1 2; do
+  row=$(sed -n "$((k + 2))p" "$T/idm/episodes.csv")
+  got=$(echo "$row" | awk -F, -v r="$c_ret" -v l="$c_len" -v d="$c_dist" -v c="$c_crash" \
+        '{printf "%.3f %d %d %.1f", $r, $l, $c, $d}')
+  want=$("$SIM" rollout --config "$PAPER_SIM" --seed $((1000 + k)) --episodes 1 --policy idm \
+         | awk 'NR == 2 {printf "%.3f %d %d %.1f", $2, $3, $4, $6}')
+  [ "$got" = "$want" ] || fail "--policy idm episode $k: evaluator '$got', avdrl-sim rollout '$want'"
+done
+expect_error_early() {  # message, command...
+  local msg=$1; shift
+  set +e; out=$("$@" 2>&1); rc=$?; set -e
+  [ "$rc" -ne 0 ] || fail "expected failure: $*"
+  echo "$out" | grep -qF -- "$msg" || fail "expected '$msg' from: $* (got: $out)"
+}
+expect_error_early "no scripted policy 'mobil' (there are: idm, random)" \
+  "$EVAL" run --policy mobil --episodes 1 --quiet --out "$T/x"
+expect_error_early "excludes" "$EVAL" run --policy idm --checkpoint "$T/att.pb" --episodes 1 --out "$T/x"
+
+# causal: a worked example (tests/data/icd) through the binary (the tests in causal_subcommand_test compare
 # every example), and the trace form on the run above, linked from its report.
 ICD="$(dirname "$0")/../data/icd"
 [ -r "$ICD/w4_y_structure_corr.csv" ] || fail "missing test data $ICD/w4_y_structure_corr.csv"
