@@ -48,3 +48,8 @@ add_subdirectory(sweep)
 if(AVDRL_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
+
+# `cmake --build build --target avdrl_binaries`: every command-line tool (scripts/setup.sh), no
+# tests or benchmarks.
+get_property(AVDRL_BINARIES GLOBAL PROPERTY AVDRL_BINARIES)
+add_custom_target(avdrl_binaries DEPENDS ${AVDRL_BINARIES})

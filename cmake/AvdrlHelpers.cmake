@@ -40,6 +40,7 @@ function(avdrl_add_executable name)
   avdrl_target_defaults(${name})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
   install(TARGETS ${name} RUNTIME DESTINATION bin)
+  set_property(GLOBAL APPEND PROPERTY AVDRL_BINARIES ${name})
 endfunction()
 
 # avdrl_add_test(<name> SOURCES ... [DEPS ...] [LABELS ...]): a GoogleTest binary, tests discovered by CTest.

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Installs avdrl's build dependencies from Debian 12 packages and builds the project.
+# Installs avdrl's build dependencies from Debian 12 packages and builds the binaries (the
+# command-line tools the main job and users run; scripts/test.sh builds the tests).
 # Non-interactive and idempotent; run as root (or with sudo available) on a fresh Debian 12 machine.
-#   scripts/setup.sh            install + configure + build (Release, build/)
+#   scripts/setup.sh            install + configure + build the binaries (Release, build/bin)
 #   scripts/setup.sh --deps     install only
 # Environment: BUILD_DIR (default build), CMAKE_ARGS (extra configure flags), JOBS (default nproc).
 set -euo pipefail
@@ -37,5 +38,5 @@ BUILD_DIR=${BUILD_DIR:-build}
 JOBS=${JOBS:-$(nproc)}
 # shellcheck disable=SC2086
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release ${CMAKE_ARGS:-}
-cmake --build "$BUILD_DIR" -j "$JOBS"
-echo "setup: built into $BUILD_DIR/ (binaries in $BUILD_DIR/bin)"
+cmake --build "$BUILD_DIR" -j "$JOBS" --target avdrl_binaries
+echo "setup: built the binaries into $BUILD_DIR/bin"

@@ -2,7 +2,7 @@
 # checkpoints and the one-process trainer; avdrl-train.
 # The presets: deploy/configs/<name>.pbtxt, compiled in (reconfigured when one changes). A new
 # preset is a new file there and a name here.
-set(AVDRL_PRESETS paper paper_baseline)
+set(AVDRL_PRESETS paper paper_baseline paper_sb3 paper_sb3_baseline)
 set(AVDRL_PRESET_ENTRIES "")
 foreach(name IN LISTS AVDRL_PRESETS)
   set(file ${PROJECT_SOURCE_DIR}/deploy/configs/${name}.pbtxt)

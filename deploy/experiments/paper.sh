@@ -1,31 +1,33 @@
 #!/usr/bin/env bash
 # Reproduces the paper's study end to end on this machine with the distributed service:
-#   1. the baseline MLP trained with PPO (paper_baseline preset), 3M env steps;
-#   2. the 1-, 2- and 4-head ego-attention models, each pre-trained by imitation of the trained
-#      baseline, then PPO, 3M env steps each (same seeds);
-#   3. optionally (--seeds 3) two more seeds of the baseline and of the 2-head model;
-#   4. every final model on the same 100 fixed-seed evaluation episodes (Figure 6), attention traces
-#      and explainability (Figures 7, 8) and the causal analyses (Figures 9, 10) of the 2-head model;
-#   5. the reward-over-training figure (Figure 5) and the tables behind docs/reproduction.md;
-#   6. the report folder (--report, default OUT/report): every figure with its CSV, the final
-#      checkpoints, the configs, and numbers.md (deploy/experiments/paper_numbers.py), which is
-#      what docs/reproduction.md quotes (docs/reproduction/ is this folder from our run).
+#   1. for each seed s: the baseline MLP trained with PPO (preset paper_baseline), 3M env steps,
+#      then the 1-, 2- and 4-head ego-attention models (preset paper), each pre-trained by imitation
+#      of the seed's trained baseline, then PPO, 3M env steps; run dirs OUT/<model>-s<seed>;
+#   2. every final model, and the scripted IDM ego, on the same 100 fixed-seed evaluation episodes,
+#      and the competence check (OUT/competence.csv: every model against the IDM ego);
+#   3. Figure 6, attention traces and explainability (Figures 7, 8) and the causal analyses
+#      (Figures 9, 10) of the seed-0 2-head model; the reward-over-training figure (Figure 5);
+#   4. the report folder (--report, default OUT/report): every figure with its CSV, the final
+#      checkpoints (<model>-s<seed>.pb), the configs, and numbers.md
+#      (deploy/experiments/paper_numbers.py), which is what docs/reproduction.md quotes.
 # Each stage is skipped when its output is complete and resumed when it was interrupted, so the
-# script can be run again after a stop.
+# script can be run again after a stop. --sb3 trains with the first reproduction's presets
+# (paper_sb3, paper_sb3_baseline: Stable-Baselines3's PPO defaults) instead of the tuned ones.
 #
 #   deploy/experiments/paper.sh [--out runs/paper] [--steps 3000000] [--imitation-steps 200000]
-#                               [--seeds 1|3] [--episodes 100] [--actors 2] [--report DIR]
+#                               [--seeds 3] [--episodes 100] [--actors 2] [--report DIR] [--sb3]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 bin="$here/build/bin"
 out="$here/runs/paper"
 steps=3000000
 imitation_steps=200000
-seeds=1
+seeds=3
 episodes=100
 actors=2
 eval_seed=1000
 report=""
+suffix=""
 
 while (($#)); do
   case "$1" in
@@ -36,8 +38,9 @@ while (($#)); do
     --episodes) episodes=$2; shift 2 ;;
     --actors) actors=$2; shift 2 ;;
     --report) report=$2; shift 2 ;;
-    -h|--help) sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) echo "paper.sh: unknown argument '$1'" >&2; exit 2 ;;
+    --sb3) suffix="_sb3"; shift ;;
+    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "paper.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
 report=${report:-$out/report}
@@ -55,86 +58,112 @@ reached() {
     sed -n 's/^ *env_steps: \([0-9]*\)$/\1/p' | head -1 | sed 's/^$/0/'
 }
 
-# Writes the config of one model: <name> <preset file> <seed> [<heads> <expert checkpoint>].
-make_config() {
-  local name=$1 preset=$2 seed=$3 heads=${4:-} expert=${5:-}
-  local cfg="$out/configs/$name.pbtxt"
-  sed -e "s/total_env_steps: [0-9]*/total_env_steps: $steps/" -e "s/seed: [0-9]*/seed: $seed/" \
-    "$here/deploy/configs/$preset.pbtxt" >"$cfg"
+# The config overrides of one model: <seed> [<heads> <expert checkpoint>].
+overrides() {
+  local seed=$1 heads=${2:-} expert=${3:-}
+  local o=(--seed "$seed" --set "train.total_env_steps=$steps")
   if [ -n "$heads" ]; then
-    sed -i "s/attention_heads: [0-9]*/attention_heads: $heads/" "$cfg"
-    # The two-stage training: imitation of the trained baseline, then PPO.
-    sed -i "s|^train {|train {\n  expert_checkpoint: \"$expert\"\n  imitation_env_steps: $imitation_steps|" "$cfg"
+    # The two-stage training: imitation of the seed's trained baseline, then PPO.
+    o+=(--set "model.attention_heads=$heads" --set "train.expert_checkpoint=$expert"
+        --set "train.imitation_env_steps=$imitation_steps")
   fi
-  echo "$cfg"
+  printf '%s\n' "${o[@]}"
 }
 
-# Trains one model with the service (learner + actors on this machine), resuming if interrupted.
+# Trains one model with the service (learner + actors on this machine), resuming if interrupted:
+# <name> <preset> <overrides...>. The run dir's config.pbtxt (the merged config) is kept as
+# OUT/configs/<name>.pbtxt.
 train() {
-  local name=$1 cfg=$2 dir="$out/$1"
+  local name=$1 preset=$2 dir="$out/$1"
+  shift 2
   local have
   have=$(reached "$dir")
   if [ "$have" -ge "$steps" ]; then
     log "$name: trained ($have env steps), skipping"
-    return
+  else
+    local resume=()
+    [ -f "$dir/checkpoints/latest.pb" ] && resume=(--resume)
+    log "$name: training to $steps env steps ${resume[*]:+(resuming at $have)}"
+    local t0 t1
+    t0=$(date +%s)
+    "$here/deploy/local/run.sh" --preset "$preset" "$@" --run-dir "$dir" --actors "$actors" --no-eval \
+      "${resume[@]}" --port-base 5655 >>"$out/$name.train.log" 2>&1
+    t1=$(date +%s)
+    echo "$((t1 - t0))" >>"$dir/wall_seconds"
+    log "$name: done in $((t1 - t0)) s"
   fi
-  local resume=()
-  [ -f "$dir/checkpoints/latest.pb" ] && resume=(--resume)
-  log "$name: training to $steps env steps ${resume[*]:+(resuming at $have)}"
-  local t0 t1
-  t0=$(date +%s)
-  "$here/deploy/local/run.sh" --config "$cfg" --run-dir "$dir" --actors "$actors" --no-eval \
-    "${resume[@]}" --port-base 5655 >"$out/$name.train.log" 2>&1
-  t1=$(date +%s)
-  echo "$((t1 - t0))" >>"$dir/wall_seconds"
-  log "$name: done in $((t1 - t0)) s"
+  cp "$dir/config.pbtxt" "$out/configs/$name.pbtxt"
 }
 
+# --- Training --------------------------------------------------------------------------------
+trained=()
+for s in $(seq 0 $((seeds - 1))); do
+  mapfile -t o < <(overrides "$s")
+  train "baseline-s$s" "paper${suffix}_baseline" "${o[@]}"
+  trained+=("baseline-s$s")
+  for h in 1 2 4; do
+    mapfile -t o < <(overrides "$s" "$h" "$out/baseline-s$s/checkpoints/latest.pb")
+    train "attention$h-s$s" "paper$suffix" "${o[@]}"
+    trained+=("attention$h-s$s")
+  done
+done
+
+# --- Evaluation ------------------------------------------------------------------------------
+# evaluate <name> <avdrl-evaluator run source args...>
 evaluate() {
   local name=$1
+  shift
   local dir="$out/eval/$name"
   if [ -f "$dir/summary.json" ]; then
     log "eval $name: done, skipping"
     return
   fi
   log "eval $name: $episodes episodes from seed $eval_seed"
-  "$bin/avdrl-evaluator" run --checkpoint "$out/$name/checkpoints/latest.pb" --episodes "$episodes" \
-    --seed "$eval_seed" --label "$name" --out "$dir" --quiet >"$out/eval/$name.log" 2>&1
+  "$bin/avdrl-evaluator" run "$@" --episodes "$episodes" --seed "$eval_seed" --label "$name" \
+    --out "$dir" --quiet >"$out/eval/$name.log" 2>&1
 }
+for m in "${trained[@]}"; do evaluate "$m" --checkpoint "$out/$m/checkpoints/latest.pb"; done
+# The scripted IDM ego on the same episodes, in the models' simulator.
+evaluate idm --policy idm --sim-config "$here/deploy/configs/paper_sim.pbtxt"
 
-# --- Training --------------------------------------------------------------------------------
-train baseline "$(make_config baseline paper_baseline 0)"
-expert="$out/baseline/checkpoints/latest.pb"
-for h in 1 2 4; do
-  train "attention$h" "$(make_config "attention$h" paper 0 "$h" "$expert")"
-done
-if ((seeds > 1)); then
-  for s in $(seq 1 $((seeds - 1))); do
-    train "baseline-s$s" "$(make_config "baseline-s$s" paper_baseline "$s")"
-    train "attention2-s$s" "$(make_config "attention2-s$s" paper "$s" 2 "$out/baseline-s$s/checkpoints/latest.pb")"
+# The competence check: every model against the IDM ego on the same episodes (crash rate <= 0.05,
+# off-road rate <= 0.01, mean return and mean distance at least the IDM ego's).
+mean_of() {  # <episodes.csv> <column>: the column's mean
+  awk -F, -v c="$2" 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == c) k = i; next } { s += $k; n++ }
+    END { printf "%.6f", s / n }' "$1"
+}
+idm_return=$(mean_of "$out/eval/idm/episodes.csv" episode_return)
+idm_distance=$(mean_of "$out/eval/idm/episodes.csv" distance_m)
+{
+  echo "model,episode_return,distance_m,crash_rate,offroad_rate,idm_return,idm_distance_m,competent"
+  for m in "${trained[@]}"; do
+    e="$out/eval/$m/episodes.csv"
+    r=$(mean_of "$e" episode_return); d=$(mean_of "$e" distance_m)
+    c=$(mean_of "$e" crashed); o=$(mean_of "$e" offroad)
+    ok=$(awk -v r="$r" -v d="$d" -v c="$c" -v o="$o" -v ir="$idm_return" -v id="$idm_distance" \
+      'BEGIN { print (c <= 0.05 && o <= 0.01 && r >= ir && d >= id) ? "yes" : "no" }')
+    echo "$m,$r,$d,$c,$o,$idm_return,$idm_distance,$ok"
   done
-fi
+} >"$out/competence.csv"
+log "competence (IDM ego: return $idm_return, distance $idm_distance m): $(grep -c ',yes$' "$out/competence.csv") of ${#trained[@]} models"
+column -s, -t <"$out/competence.csv" >&2 || true
 
-# --- Evaluation ------------------------------------------------------------------------------
-models=(baseline attention1 attention2 attention4)
-for m in "${models[@]}"; do evaluate "$m"; done
-if ((seeds > 1)); then
-  for s in $(seq 1 $((seeds - 1))); do evaluate "baseline-s$s"; evaluate "attention2-s$s"; done
-fi
+# Figure 6 and the analyses: the seed-0 models, with the IDM ego beside them.
+models=(baseline-s0 attention1-s0 attention2-s0 attention4-s0)
 if [ ! -f "$out/compare/index.html" ]; then
   log "compare: Figure 6"
-  "$bin/avdrl-evaluator" compare "${models[@]/#/$out/eval/}" --labels "${models[@]}" \
+  "$bin/avdrl-evaluator" compare "${models[@]/#/$out/eval/}" "$out/eval/idm" --labels "$(IFS=,; echo "${models[*]}"),idm" \
     --out "$out/compare" >"$out/compare.log" 2>&1
 fi
 if [ ! -f "$out/causal/done" ] && "$bin/avdrl-evaluator" causal --help >/dev/null 2>&1; then
   log "causal: ICD / TS-ICD on the 2-head model's attention (Figures 9, 10)"
-  "$bin/avdrl-evaluator" causal --trace "$out/eval/attention2" --out "$out/causal" \
+  "$bin/avdrl-evaluator" causal --trace "$out/eval/attention2-s0" --out "$out/causal" \
     >"$out/causal.log" 2>&1 && touch "$out/causal/done"
 fi
 # The paper analyses head 1; head 2 (which attends to the ego) as a sensitivity check.
 if [ ! -f "$out/causal_head2/done" ] && "$bin/avdrl-evaluator" causal --help >/dev/null 2>&1; then
   log "causal: the same on head 2"
-  "$bin/avdrl-evaluator" causal --trace "$out/eval/attention2" --head 2 --out "$out/causal_head2" \
+  "$bin/avdrl-evaluator" causal --trace "$out/eval/attention2-s0" --head 2 --out "$out/causal_head2" \
     >"$out/causal_head2.log" 2>&1 && touch "$out/causal_head2/done"
 fi
 
@@ -174,7 +203,7 @@ cp "$out"/figures/reward_curves.{csv,png} "$report/figures/"
 for f in fig6.png fig6_metrics.csv compare_summary.csv paired_differences.csv; do
   cp "$out/compare/$f" "$report/figures/$f"
 done
-ex="$out/eval/attention2/explain"
+ex="$out/eval/attention2-s0/explain"
 for f in "$ex"/spatial_h*.png "$ex"/spatial_correlation.csv "$ex"/spatial_points_*.csv "$ex"/temporal_mean_*.png \
          "$ex"/temporal_mean_*.csv "$ex"/head_summary.png "$ex"/head_summary.csv "$ex"/lane_changes.csv; do
   [ -f "$f" ] && cp "$f" "$report/figures/attention2_$(basename "$f")"
@@ -190,11 +219,8 @@ for c in causal causal_head2; do
     [ -f "$d/pag.csv" ] && cp "$d/pag.csv" "$report/figures/${c}_$(basename "$d")_pag.csv"
   done
 done
-extra=()
-if ((seeds > 1)); then
-  for s in $(seq 1 $((seeds - 1))); do extra+=("baseline-s$s" "attention2-s$s"); done
-fi
-for m in "${models[@]}" "${extra[@]}"; do
+cp "$out/competence.csv" "$report/competence.csv"
+for m in "${trained[@]}"; do
   cp "$out/$m/checkpoints/latest.pb" "$report/checkpoints/$m.pb"
   cp "$out/configs/$m.pbtxt" "$report/configs/$m.pbtxt"
 done

@@ -3,7 +3,7 @@
 folder of deploy/experiments/paper.sh (training metrics, the comparison, the 2-head model's
 explainability and causal analyses). Standard library only.
 
-Usage: paper_numbers.py OUT_DIR [MODEL ...]   (default models: baseline attention1 attention2 attention4)
+Usage: paper_numbers.py OUT_DIR [MODEL ...]   (default: baseline-s0 attention1-s0 attention2-s0 attention4-s0)
 """
 import csv
 import math
@@ -155,15 +155,18 @@ def causal(causal_dir):
 
 
 def seeds(out):
-    """Baseline and 2-head model over the seeds paper.sh --seeds trained (seed 0 = the main run)."""
-    groups = [('baseline', ['baseline', 'baseline-s1', 'baseline-s2']),
-              ('attention2', ['attention2', 'attention2-s1', 'attention2-s2'])]
+    """Every model over the seeds paper.sh --seeds trained (run dirs <model>-s<seed>)."""
+    groups = []
+    for g in ['baseline', 'attention1', 'attention2', 'attention4']:
+        ms = sorted((d for d in os.listdir(out) if d.startswith(g + '-s') and d[len(g) + 2:].isdigit()),
+                    key=lambda d: int(d[len(g) + 2:]))
+        groups.append((g, ms))
     have = [(g, [m for m in ms if os.path.exists(os.path.join(out, 'eval', m, 'summary.json'))])
             for g, ms in groups]
     if all(len(ms) < 2 for _, ms in have):
         return
     import json
-    print('## Seeds: baseline and 2-head model (paper.sh --seeds)\n')
+    print('## Seeds (paper.sh --seeds)\n')
     print('| run | wall clock | mean return100 over PPO | ' + ' | '.join(name for _, name in METRICS) +
           ' | crash rate | off-road rate |')
     print('|---|---|---|' + '---|' * (len(METRICS) + 2))
@@ -192,10 +195,11 @@ def main():
     if len(sys.argv) < 2:
         sys.exit(__doc__)
     out = sys.argv[1]
-    models = sys.argv[2:] or ['baseline', 'attention1', 'attention2', 'attention4']
+    models = sys.argv[2:] or ['baseline-s0', 'attention1-s0', 'attention2-s0', 'attention4-s0']
     training(out, models)
     comparison(out)
-    explain = os.path.join(out, 'eval', 'attention2', 'explain')
+    explain = os.path.join(out, 'eval', next((m for m in models if m.startswith('attention2')), 'attention2'),
+                           'explain')
     heads(explain)
     temporal(explain)
     if os.path.exists(os.path.join(out, 'causal', 'causal_summary.csv')):

@@ -21,3 +21,9 @@ avdrl_add_benchmark(avdrl_rl_bench
   SOURCES ppo_bench.cc
   DEPS avdrl_rl
 )
+
+# --set / --seed on the real avdrl-train and avdrl-learner binaries.
+add_test(NAME rl_overrides_cli_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/overrides_cli_test.sh $<TARGET_FILE:avdrl-train>
+                 $<TARGET_FILE:avdrl-learner> ${PROJECT_SOURCE_DIR})
+set_tests_properties(rl_overrides_cli_test PROPERTIES TIMEOUT 120)

@@ -3,7 +3,9 @@
 #include <string>
 
 #include "common/nn/model_spec.h"
+#include "common/rl/presets.h"
 #include "common/util/proto_io.h"
+#include "google/protobuf/util/message_differencer.h"
 #include "gtest/gtest.h"
 
 namespace avdrl::rl {
@@ -25,6 +27,35 @@ TEST(ConfigTest, PresetsLoad) {
   ASSERT_TRUE(ReadTextProtoFile(Preset("paper_sim.pbtxt"), &sim).ok());
   EXPECT_EQ(sim.SerializeAsString(), paper->sim().SerializeAsString());
   EXPECT_EQ(sim.SerializeAsString(), base->sim().SerializeAsString());
+}
+
+TEST(ConfigTest, BuiltInPresetsAreTheFilesOfDeployConfigs) {
+  const std::vector<std::string> names = PresetNames();
+  EXPECT_EQ(names, (std::vector<std::string>{"paper", "paper_baseline", "paper_sb3", "paper_sb3_baseline"}));
+  for (const std::string& name : names) {
+    absl::StatusOr<proto::RunConfig> built_in = LoadPreset(name);
+    ASSERT_TRUE(built_in.ok()) << name << ": " << built_in.status();
+    absl::StatusOr<proto::RunConfig> file = LoadRunConfig(Preset((name + ".pbtxt").c_str()));
+    ASSERT_TRUE(file.ok()) << name << ": " << file.status();
+    EXPECT_EQ(built_in->SerializeAsString(), file->SerializeAsString()) << name;
+  }
+  EXPECT_EQ(LoadPreset("nope").status().message(),
+            "no preset 'nope' (built in: paper, paper_baseline, paper_sb3, paper_sb3_baseline)");
+}
+
+// The first reproduction's presets keep Stable-Baselines3's PPO defaults.
+TEST(ConfigTest, Sb3PresetsKeepStableBaselines3Defaults) {
+  for (const char* name : {"paper_sb3", "paper_sb3_baseline"}) {
+    absl::StatusOr<proto::RunConfig> c = LoadPreset(name);
+    ASSERT_TRUE(c.ok()) << c.status();
+    const proto::RunConfig defaults;
+    // Equivalent: a field set to its default equals an unset one.
+    EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equivalent(c->ppo(), defaults.ppo())) << name;
+    EXPECT_EQ(c->model().log_std_init(), 0) << name;
+    EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equivalent(c->sim().paper_reward(),
+                                                                       defaults.sim().paper_reward()))
+        << name;
+  }
 }
 
 TEST(ConfigTest, DefaultsAreStableBaselines3s) {
