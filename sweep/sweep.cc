@@ -20,6 +20,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_replace.h"
 #include "common/rl/config.h"
 #include "common/rl/presets.h"
 #include "common/sim/rng.h"
@@ -230,7 +231,9 @@ absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::
       t.seed = seed;
       t.name = absl::StrFormat("c%03d-s%d", c, seed);
       t.varied = configs[c];
-      t.sets.assign(sweep.set().begin(), sweep.set().end());
+      for (const std::string& fixed : sweep.set()) {
+        t.sets.push_back(absl::StrReplaceAll(fixed, {{"{seed}", absl::StrCat(seed)}}));
+      }
       for (const auto& [field, value] : t.varied) t.sets.push_back(absl::StrCat(field, "=", value));
       t.sets.push_back(absl::StrCat("train.total_env_steps=", plan.total_env_steps));
       if (absl::StatusOr<proto::RunConfig> rc = TrialRunConfig(plan, t); !rc.ok()) return rc.status();
@@ -814,7 +817,8 @@ absl::Status WriteSweepResults(const SweepPlan& plan, const std::vector<SweepTri
       xtics = absl::StrCat("set xtics (", absl::StrJoin(tics, ", "), ")\nset xrange [-0.5:", labels.size() - 0.5, "]\n");
     }
     const std::string script = absl::StrCat(
-        "reset\nset datafile separator ','\nset key top left\nset grid\n", xtics,
+        "reset\nset datafile separator ','\nset key outside below horizontal\nset grid\n",
+        numeric ? "set offsets graph 0.05, graph 0.05, graph 0.05, graph 0.05\n" : "", xtics,
         numeric && p.log() ? "set logscale x\n" : "", "set xlabel ", evaluator::GnuplotQuote(p.field()),
         "\nset ylabel 'objective'\n",
         points == 0 ? "set label 1 'no finished trial yet' at graph 0.4, graph 0.5\nplot [0:1] [0:1] NaN notitle\n"

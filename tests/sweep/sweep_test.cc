@@ -89,6 +89,18 @@ TEST(SweepPlanTest, GridCrossesValuesLastFastestTimesSeeds) {
   EXPECT_EQ(rc->train().total_env_steps(), 4096);
 }
 
+TEST(SweepPlanTest, SeedPlaceholderInFixedOverrides) {
+  absl::StatusOr<SweepPlan> plan = PlanSweep(
+      Parse("base_preset: 'paper' set: 'train.expert_checkpoint=runs/baseline-s{seed}/latest.pb' "
+            "set: 'train.imitation_env_steps=200000' seeds: 0 seeds: 12"),
+      ".");
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  ASSERT_EQ(plan->trials.size(), 2u);
+  EXPECT_EQ(plan->trials[0].sets[0], "train.expert_checkpoint=runs/baseline-s0/latest.pb");
+  EXPECT_EQ(plan->trials[1].sets[0], "train.expert_checkpoint=runs/baseline-s12/latest.pb");
+  EXPECT_EQ(plan->trials[1].name, "c000-s12");
+}
+
 TEST(SweepPlanTest, RandomDrawsAreSeededAndInRange) {
   const std::string text = std::string(kBase) +
                            "search: SEARCH_RANDOM trials: 40 sweep_seed: 5 "
