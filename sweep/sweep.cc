@@ -236,7 +236,14 @@ absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::
       }
       for (const auto& [field, value] : t.varied) t.sets.push_back(absl::StrCat(field, "=", value));
       t.sets.push_back(absl::StrCat("train.total_env_steps=", plan.total_env_steps));
-      if (absl::StatusOr<proto::RunConfig> rc = TrialRunConfig(plan, t); !rc.ok()) return rc.status();
+      absl::StatusOr<proto::RunConfig> rc = TrialRunConfig(plan, t);
+      if (!rc.ok()) return rc.status();
+      // The one file a trial reads besides its config: fail now rather than in every trial.
+      if (!rc->train().expert_checkpoint().empty() && !fs::exists(rc->train().expert_checkpoint())) {
+        return absl::NotFoundError(absl::StrCat("trial ", t.name, ": train.expert_checkpoint '",
+                                                rc->train().expert_checkpoint(),
+                                                "' does not exist (relative paths are relative to the working directory)"));
+      }
       plan.trials.push_back(std::move(t));
     }
   }

@@ -4,6 +4,8 @@
 #include "sweep/sweep.h"
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <set>
 #include <string>
 
@@ -90,15 +92,26 @@ TEST(SweepPlanTest, GridCrossesValuesLastFastestTimesSeeds) {
 }
 
 TEST(SweepPlanTest, SeedPlaceholderInFixedOverrides) {
+  const std::string dir = ::testing::TempDir() + "/sweep_seed_placeholder";
+  std::filesystem::create_directories(dir);
+  for (const char* seed : {"0", "12"}) std::ofstream(dir + "/baseline-s" + seed + ".pb") << "x";
   absl::StatusOr<SweepPlan> plan = PlanSweep(
-      Parse("base_preset: 'paper' set: 'train.expert_checkpoint=runs/baseline-s{seed}/latest.pb' "
+      Parse("base_preset: 'paper' set: 'train.expert_checkpoint=" + dir + "/baseline-s{seed}.pb' "
             "set: 'train.imitation_env_steps=200000' seeds: 0 seeds: 12"),
       ".");
   ASSERT_TRUE(plan.ok()) << plan.status();
   ASSERT_EQ(plan->trials.size(), 2u);
-  EXPECT_EQ(plan->trials[0].sets[0], "train.expert_checkpoint=runs/baseline-s0/latest.pb");
-  EXPECT_EQ(plan->trials[1].sets[0], "train.expert_checkpoint=runs/baseline-s12/latest.pb");
+  EXPECT_EQ(plan->trials[0].sets[0], "train.expert_checkpoint=" + dir + "/baseline-s0.pb");
+  EXPECT_EQ(plan->trials[1].sets[0], "train.expert_checkpoint=" + dir + "/baseline-s12.pb");
   EXPECT_EQ(plan->trials[1].name, "c000-s12");
+  // A missing expert stops the plan, naming the trial.
+  plan = PlanSweep(Parse("base_preset: 'paper' set: 'train.expert_checkpoint=" + dir + "/baseline-s{seed}.pb' "
+                         "set: 'train.imitation_env_steps=200000' seeds: 0 seeds: 3"),
+                   ".");
+  ASSERT_FALSE(plan.ok());
+  EXPECT_EQ(plan.status().message(), "trial c000-s3: train.expert_checkpoint '" + dir +
+                                         "/baseline-s3.pb' does not exist (relative paths are relative to the "
+                                         "working directory)");
 }
 
 TEST(SweepPlanTest, RandomDrawsAreSeededAndInRange) {
