@@ -1,5 +1,7 @@
 #include "evaluator/checkpoint_source.h"
 
+#include "common/rl/checkpoint.h"
+
 #include <cmath>
 #include <filesystem>
 
@@ -141,6 +143,10 @@ absl::StatusOr<std::shared_ptr<EvalPolicy>> EvalPolicy::CreateScripted(ScriptedD
 absl::StatusOr<std::shared_ptr<EvalPolicy>> EvalPolicy::Create(
     proto::Checkpoint checkpoint, const std::string& what,
     const std::optional<proto::SimConfig>& sim_override) {
+  if (!rl::CheckpointCrcMatches(checkpoint)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": checksum mismatch (the checkpoint's bytes changed after it was written)"));
+  }
   if (checkpoint.format_version() != 1) {
     return absl::FailedPreconditionError(absl::StrCat(
         what, " has checkpoint format version ", checkpoint.format_version(), "; this evaluator reads 1"));

@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 PACKAGES=(
   build-essential cmake pkg-config git ca-certificates
   libeigen3-dev libzmq3-dev cppzmq-dev libprotobuf-dev protobuf-compiler
-  libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libabsl-dev
+  libspdlog-dev zlib1g-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libabsl-dev
   gnuplot-nox graphviz
   prometheus-cpp-dev libcivetweb-dev libcurl4-openssl-dev libyaml-cpp-dev
   slurmctld slurmd slurm-client munge iproute2

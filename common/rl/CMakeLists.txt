@@ -37,6 +37,7 @@ avdrl_add_library(avdrl_rl
     absl::str_format
     spdlog::spdlog
     Threads::Threads
+    ZLIB::ZLIB
 )
 
 avdrl_add_executable(avdrl-train

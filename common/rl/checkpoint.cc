@@ -9,6 +9,10 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "google/protobuf/io/coded_stream.h"
+#include "google/protobuf/io/zero_copy_stream_impl_lite.h"
+#include "zlib.h"
 #include "common/nn/model_spec.h"
 #include "common/util/proto_io.h"
 
@@ -51,6 +55,8 @@ bool ParseNumber(const std::string& name, int64_t* number) {
   if (digits.empty() || !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) {
     return false;
   }
+  // At most 18 digits fit int64 whatever they are; longer names are not checkpoints.
+  if (digits.size() > 18) return false;
   *number = std::stoll(digits);
   return true;
 }
@@ -75,7 +81,29 @@ proto::Checkpoint MakeCheckpoint(const proto::RunConfig& config, const proto::Mo
   return c;
 }
 
+uint32_t CheckpointCrc(const proto::Checkpoint& checkpoint) {
+  proto::Checkpoint copy = checkpoint;
+  copy.clear_crc32();
+  std::string bytes;
+  {
+    google::protobuf::io::StringOutputStream stream(&bytes);
+    google::protobuf::io::CodedOutputStream out(&stream);
+    out.SetSerializationDeterministic(true);
+    copy.SerializeWithCachedSizes(&out);
+  }
+  return static_cast<uint32_t>(
+      crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size())));
+}
+
+bool CheckpointCrcMatches(const proto::Checkpoint& checkpoint) {
+  return !checkpoint.has_crc32() || checkpoint.crc32() == CheckpointCrc(checkpoint);
+}
+
 absl::Status ValidateCheckpoint(const proto::Checkpoint& c) {
+  if (!CheckpointCrcMatches(c)) {
+    return absl::DataLossError(absl::StrFormat(
+        "checkpoint checksum mismatch (stored %08x, computed %08x): the file is corrupt", c.crc32(), CheckpointCrc(c)));
+  }
   if (c.format_version() != kCheckpointFormatVersion) {
     return absl::DataLossError(absl::StrCat("checkpoint format_version ", c.format_version(),
                                             " is not supported (", kCheckpointFormatVersion, " is)"));
@@ -163,8 +191,10 @@ absl::Status CheckpointStore::Save(const proto::Checkpoint& checkpoint, int64_t 
   if (ec) {
     return absl::InternalError(absl::StrCat("cannot create '", dir_, "': ", ec.message()));
   }
-  if (absl::Status s = WriteBinaryProtoFile(NumberedPath(number), checkpoint); !s.ok()) return s;
-  if (absl::Status s = WriteBinaryProtoFile(LatestPath(), checkpoint); !s.ok()) return s;
+  proto::Checkpoint sealed = checkpoint;
+  sealed.set_crc32(CheckpointCrc(checkpoint));
+  if (absl::Status s = WriteBinaryProtoFile(NumberedPath(number), sealed); !s.ok()) return s;
+  if (absl::Status s = WriteBinaryProtoFile(LatestPath(), sealed); !s.ok()) return s;
   std::vector<int64_t> numbers = List();
   for (size_t k = 0; k + keep_ < numbers.size(); ++k) {
     std::filesystem::remove(NumberedPath(numbers[k]), ec);
@@ -174,6 +204,41 @@ absl::Status CheckpointStore::Save(const proto::Checkpoint& checkpoint, int64_t 
     }
   }
   return absl::OkStatus();
+}
+
+absl::StatusOr<proto::Checkpoint> CheckpointStore::ReadNewestValid(std::vector<std::string>* skipped) const {
+  std::vector<std::string> paths;
+  if (std::filesystem::exists(LatestPath())) paths.push_back(LatestPath());
+  const std::vector<int64_t> numbers = List();
+  for (auto it = numbers.rbegin(); it != numbers.rend(); ++it) paths.push_back(NumberedPath(*it));
+  if (paths.empty()) return absl::NotFoundError(absl::StrCat("no checkpoint in ", dir_));
+  std::vector<std::string> reasons;
+  for (const std::string& path : paths) {
+    absl::StatusOr<proto::Checkpoint> c = ReadCheckpoint(path);
+    if (c.ok()) {
+      if (skipped != nullptr) *skipped = reasons;
+      return c;
+    }
+    reasons.push_back(std::string(c.status().message()));
+  }
+  if (skipped != nullptr) *skipped = reasons;
+  return absl::DataLossError(absl::StrCat("no valid checkpoint in ", dir_, ": ", absl::StrJoin(reasons, "; ")));
+}
+
+int CheckpointStore::RemoveTemporaries() const {
+  int removed = 0;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(dir_, ec)) {
+    const std::string name = entry.path().filename().string();
+    // WriteFileAtomic's temporaries: "." + target name + ".tmp" + 6 characters.
+    const size_t at = name.rfind(".tmp");
+    if (name.size() > 1 && name[0] == '.' && at != std::string::npos && at + 10 == name.size() &&
+        entry.is_regular_file()) {
+      std::error_code rm;
+      if (std::filesystem::remove(entry.path(), rm)) ++removed;
+    }
+  }
+  return removed;
 }
 
 }  // namespace avdrl::rl

@@ -39,6 +39,11 @@ absl::Status ValidateCheckpoint(const proto::Checkpoint& checkpoint);
 TrainingState RestoreTrainingState(const proto::Checkpoint& checkpoint,
                                    const nn::AdamOptions& adam_options);
 
+// The CRC-32 of a checkpoint (proto/checkpoint.proto, field crc32), and whether a checkpoint's
+// stored one matches (true when it has none: files from before the field).
+uint32_t CheckpointCrc(const proto::Checkpoint& checkpoint);
+bool CheckpointCrcMatches(const proto::Checkpoint& checkpoint);
+
 // Reads and validates a checkpoint file (NotFound, DataLoss with the path in the message).
 absl::StatusOr<proto::Checkpoint> ReadCheckpoint(const std::string& path);
 
@@ -60,8 +65,18 @@ class CheckpointStore {
   // checkpoints beyond the newest `keep`.
   absl::Status Save(const proto::Checkpoint& checkpoint, int64_t number);
 
-  // The numbered checkpoints present, oldest first.
+  // The numbered checkpoints present, oldest first. A name whose number does not fit int64 is
+  // not a checkpoint.
   std::vector<int64_t> List() const;
+
+  // The newest checkpoint that reads and validates: latest.pb, else the numbered ones newest
+  // first. `skipped` (if not null) gets one line per file passed over and why. NotFound when
+  // there is no checkpoint at all; DataLoss listing the reasons when none is valid.
+  absl::StatusOr<proto::Checkpoint> ReadNewestValid(std::vector<std::string>* skipped) const;
+
+  // Deletes the temporary files an interrupted atomic write leaves (".<name>.tmpXXXXXX"); returns
+  // how many. Only for the folder's one writer (the run's trainer or learner).
+  int RemoveTemporaries() const;
 
  private:
   std::string dir_;

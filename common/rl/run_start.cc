@@ -1,10 +1,14 @@
 #include "common/rl/run_start.h"
 
 #include <cmath>
+#include <algorithm>
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "common/util/files.h"
 #include "common/nn/init.h"
 #include "common/rl/imitation.h"
 #include "common/rl/ppo.h"
@@ -31,6 +35,35 @@ std::string FormatMetricValue(double v) {
   return absl::StrFormat("%.9g", v);
 }
 
+absl::StatusOr<int> TruncateMetricsCsv(const std::string& path, int64_t version) {
+  if (!std::filesystem::exists(path)) return 0;
+  absl::StatusOr<std::string> text = ReadFile(path);
+  if (!text.ok()) return text.status();
+  std::vector<absl::string_view> lines = absl::StrSplit(*text, '\n', absl::SkipEmpty());
+  if (lines.empty()) return 0;
+  const std::vector<absl::string_view> header = absl::StrSplit(lines[0], ',');
+  const auto col = std::find(header.begin(), header.end(), "policy_version");
+  if (col == header.end()) {
+    return absl::DataLossError(absl::StrCat(path, " has no policy_version column"));
+  }
+  const size_t k = static_cast<size_t>(col - header.begin());
+  std::string kept = absl::StrCat(lines[0], "\n");
+  int dropped = 0;
+  for (size_t i = 1; i < lines.size(); ++i) {
+    const std::vector<absl::string_view> cells = absl::StrSplit(lines[i], ',');
+    int64_t v = 0;
+    // A row that is torn (a crash mid-write) or after the checkpoint is dropped.
+    if (cells.size() != header.size() || !absl::SimpleAtoi(cells[k], &v) || v > version) {
+      ++dropped;
+      continue;
+    }
+    absl::StrAppend(&kept, lines[i], "\n");
+  }
+  if (dropped == 0) return 0;
+  if (absl::Status s = WriteFileAtomic(path, kept); !s.ok()) return s;
+  return dropped;
+}
+
 absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::ModelSpec& spec,
                                   const std::string& run_dir, const CheckpointStore& store,
                                   bool resume) {
@@ -40,7 +73,7 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
   if (ec) {
     return absl::InternalError(absl::StrCat("cannot create run dir '", run_dir, "': ", ec.message()));
   }
-  const bool has_checkpoint = std::filesystem::exists(store.LatestPath());
+  const bool has_checkpoint = std::filesystem::exists(store.LatestPath()) || !store.List().empty();
   const nn::AdamOptions ppo_adam = PpoOptions::FromProto(config.ppo()).adam;
   const nn::AdamOptions imitation_adam = ImitationOptions::FromProto(config.imitation()).adam;
   RunStart start;
@@ -48,8 +81,13 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
     if (!has_checkpoint) {
       return absl::NotFoundError(absl::StrCat("--resume: no checkpoint at ", store.LatestPath()));
     }
-    absl::StatusOr<proto::Checkpoint> ckpt = ReadCheckpoint(store.LatestPath());
-    if (!ckpt.ok()) return ckpt.status();
+    if (const int removed = store.RemoveTemporaries(); removed > 0) {
+      start.notes.push_back(absl::StrCat("removed ", removed, " temporary file(s) of interrupted checkpoint writes"));
+    }
+    std::vector<std::string> skipped;
+    absl::StatusOr<proto::Checkpoint> ckpt = store.ReadNewestValid(&skipped);
+    for (const std::string& why : skipped) start.notes.push_back(absl::StrCat("skipped an invalid checkpoint: ", why));
+    if (!ckpt.ok()) return absl::Status(ckpt.status().code(), absl::StrCat("--resume: ", ckpt.status().message()));
     if (!SameRun(ckpt->config(), config)) {
       return absl::InvalidArgumentError(absl::StrCat(
           "--resume: the config differs from the run's (", run_dir, "/", kRunConfigName,
@@ -66,6 +104,14 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
     start.state = RestoreTrainingState(*ckpt, imitation ? imitation_adam : ppo_adam);
     if (ckpt->has_expert()) start.expert = ckpt->expert();
     start.resumed = true;
+    start.resumed_version = ckpt->counters().policy_version();
+    absl::StatusOr<int> dropped =
+        TruncateMetricsCsv(absl::StrCat(run_dir, "/metrics.csv"), start.resumed_version);
+    if (!dropped.ok()) return dropped.status();
+    if (*dropped > 0) {
+      start.notes.push_back(absl::StrCat("metrics.csv: dropped ", *dropped, " row(s) after policy version ",
+                                         start.resumed_version, " (redone from the checkpoint)"));
+    }
   } else {
     if (has_checkpoint) {
       return absl::FailedPreconditionError(absl::StrCat(

@@ -5,6 +5,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "common/rl/checkpoint.h"
@@ -20,10 +21,16 @@ struct RunStart {
   TrainingState state;
   std::optional<proto::ModelWeights> expert;  // set when the run has (or had) an imitation stage
   bool resumed = false;
+  // Resume: the policy version resumed at, and what the caller should log: checkpoints passed
+  // over as invalid (latest.pb corrupt, ...), temporaries of interrupted writes removed, rows of
+  // metrics.csv after the checkpoint's version dropped (they are redone).
+  int64_t resumed_version = 0;
+  std::vector<std::string> notes;
 };
 
 // Creates run_dir if needed. Fresh (resume false): FailedPrecondition if run_dir already holds a
-// checkpoint; initial parameters, Adam, counters and RNGs from config.train().seed(); the config is
+// checkpoint; resume: the newest valid checkpoint (latest.pb, else the numbered ones newest
+// first: CheckpointStore::ReadNewestValid), with metrics.csv cut back to its version; initial parameters, Adam, counters and RNGs from config.train().seed(); the config is
 // written to run_dir/config.pbtxt. Resume: NotFound without a checkpoint; InvalidArgument when the
 // config is not SameRun as the checkpoint's, the model spec or the number of envs differ. Either
 // way, an imitation phase without an expert in the checkpoint reads train.expert_checkpoint
@@ -35,6 +42,11 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
 // Two configs describe the same run when they differ at most in train.total_env_steps,
 // checkpoint_every_updates, keep_checkpoints and the service sections (learner, actor).
 bool SameRun(const proto::RunConfig& a, const proto::RunConfig& b);
+
+// Drops the rows of a metrics.csv whose policy_version is above `version` (and torn rows), so
+// that a resumed run does not repeat the versions it redoes. Returns how many were dropped (0
+// when the file does not exist); rewrites the file atomically.
+absl::StatusOr<int> TruncateMetricsCsv(const std::string& path, int64_t version);
 
 // A metrics.csv cell: 9 significant digits, "nan" for NaN.
 std::string FormatMetricValue(double v);

@@ -1,4 +1,5 @@
 #include "common/rl/checkpoint.h"
+#include "common/rl/run_start.h"
 
 #include <cmath>
 #include <filesystem>
@@ -138,6 +139,111 @@ TEST(CheckpointStoreTest, KeepsTheNewestAndLatest) {
   EXPECT_EQ(latest->counters().policy_version(), 6);
   EXPECT_TRUE(std::filesystem::exists(dir + "/ckpt-0000000006.pb"));
   EXPECT_FALSE(std::filesystem::exists(dir + "/ckpt-0000000003.pb"));
+}
+
+
+// Writes `n` bytes of garbage into the middle of a file (as a disk or a stray writer might).
+void Scribble(const std::string& path, size_t n, uint64_t seed) {
+  absl::StatusOr<std::string> bytes = ReadFile(path);
+  ASSERT_TRUE(bytes.ok());
+  sim::Rng rng(seed);
+  std::string b = *bytes;
+  ASSERT_GT(b.size(), n + 100);
+  const size_t at = b.size() / 3;
+  for (size_t i = 0; i < n; ++i) b[at + i] = static_cast<char>(rng.Next() & 0xff);
+  ASSERT_TRUE(WriteFileAtomic(path, b).ok());
+}
+
+TEST(CheckpointStoreTest, ChecksumRejectsChangedBytesAndOldFilesStillRead) {
+  const Fixture f;
+  const std::string dir = TempDir("crc");
+  CheckpointStore store(dir, 3);
+  ASSERT_TRUE(store.Save(MakeCheckpoint(f.config, f.spec, f.state, nullptr), 1).ok());
+  absl::StatusOr<proto::Checkpoint> good = ReadCheckpoint(store.LatestPath());
+  ASSERT_TRUE(good.ok()) << good.status();
+  ASSERT_TRUE(good->has_crc32());
+  EXPECT_EQ(good->crc32(), CheckpointCrc(*good));
+  // Flipping one parameter's bits in the message changes the checksum.
+  proto::Checkpoint changed = *good;
+  changed.set_parameters(7, changed.parameters(7) + 1e-3f);
+  EXPECT_FALSE(CheckpointCrcMatches(changed));
+  // 1,000 random bytes written into the file: rejected, whether or not the bytes still parse.
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    ASSERT_TRUE(store.Save(MakeCheckpoint(f.config, f.spec, f.state, nullptr), 1).ok());
+    Scribble(store.LatestPath(), 1000, seed);
+    const absl::Status s = ReadCheckpoint(store.LatestPath()).status();
+    EXPECT_EQ(s.code(), absl::StatusCode::kDataLoss) << "seed " << seed << ": " << s;
+  }
+  // A checkpoint written before the checksum existed (no crc32) is read as before.
+  proto::Checkpoint old = *good;
+  old.clear_crc32();
+  ASSERT_TRUE(WriteBinaryProtoFile(dir + "/old.pb", old).ok());
+  EXPECT_TRUE(ReadCheckpoint(dir + "/old.pb").ok());
+}
+
+TEST(CheckpointStoreTest, NewestValidFallsBackPastCorruptAndTruncatedFiles) {
+  const Fixture f;
+  const std::string dir = TempDir("fallback");
+  CheckpointStore store(dir, 5);
+  for (int64_t v = 1; v <= 3; ++v) {
+    TrainingState s = f.state;
+    s.counters.set_policy_version(v);
+    ASSERT_TRUE(store.Save(MakeCheckpoint(f.config, f.spec, s, nullptr), v).ok());
+  }
+  std::vector<std::string> skipped;
+  absl::StatusOr<proto::Checkpoint> c = store.ReadNewestValid(&skipped);
+  ASSERT_TRUE(c.ok());
+  EXPECT_EQ(c->counters().policy_version(), 3);
+  EXPECT_TRUE(skipped.empty());
+  // latest.pb truncated, ckpt-3 corrupted: ckpt-2 is the newest valid one.
+  absl::StatusOr<std::string> bytes = ReadFile(store.LatestPath());
+  ASSERT_TRUE(WriteFileAtomic(store.LatestPath(), bytes->substr(0, bytes->size() / 2)).ok());
+  Scribble(store.NumberedPath(3), 1000, 9);
+  c = store.ReadNewestValid(&skipped);
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_EQ(c->counters().policy_version(), 2);
+  ASSERT_EQ(skipped.size(), 2u);
+  EXPECT_NE(skipped[0].find("latest.pb"), std::string::npos) << skipped[0];
+  EXPECT_NE(skipped[1].find("ckpt-0000000003.pb"), std::string::npos) << skipped[1];
+  // None valid: DataLoss naming each; no checkpoint at all: NotFound.
+  Scribble(store.NumberedPath(2), 1000, 10);
+  Scribble(store.NumberedPath(1), 1000, 11);
+  EXPECT_EQ(store.ReadNewestValid(nullptr).status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(CheckpointStore(TempDir("empty"), 5).ReadNewestValid(nullptr).status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST(CheckpointStoreTest, OddNamesAreNotCheckpointsAndTemporariesAreRemoved) {
+  const Fixture f;
+  const std::string dir = TempDir("names");
+  CheckpointStore store(dir, 5);
+  ASSERT_TRUE(store.Save(MakeCheckpoint(f.config, f.spec, f.state, nullptr), 4).ok());
+  for (const char* name : {"ckpt-99999999999999999999.pb", "ckpt-.pb", "ckpt-12a.pb", "ckpt-5.pb.bak"}) {
+    ASSERT_TRUE(WriteFileAtomic(dir + "/" + name, "x").ok());
+  }
+  EXPECT_EQ(store.List(), (std::vector<int64_t>{4}));  // no out_of_range, no odd name
+  for (const char* name : {".ckpt-0000000005.pb.tmpAbC123", ".latest.pb.tmpzzzzzz"}) {
+    ASSERT_TRUE(WriteFileAtomic(dir + "/" + name, "partial").ok());
+  }
+  ASSERT_TRUE(WriteFileAtomic(dir + "/.keep", "not a temporary").ok());
+  EXPECT_EQ(store.RemoveTemporaries(), 2);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/.latest.pb.tmpzzzzzz"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/.keep"));
+  EXPECT_TRUE(std::filesystem::exists(store.LatestPath()));
+}
+
+TEST(TruncateMetricsCsvTest, DropsRowsAfterTheVersionAndTornRows) {
+  const std::string dir = TempDir("metrics");
+  const std::string path = dir + "/metrics.csv";
+  EXPECT_EQ(*TruncateMetricsCsv(path, 3), 0);  // no file
+  ASSERT_TRUE(WriteFileAtomic(path, "policy_version,phase,env_steps\n1,2,2048\n2,2,4096\n3,2,6144\n4,2,8192\n5,2,1").ok());
+  absl::StatusOr<int> dropped = TruncateMetricsCsv(path, 3);
+  ASSERT_TRUE(dropped.ok()) << dropped.status();
+  EXPECT_EQ(*dropped, 2);
+  EXPECT_EQ(*ReadFile(path), "policy_version,phase,env_steps\n1,2,2048\n2,2,4096\n3,2,6144\n");
+  EXPECT_EQ(*TruncateMetricsCsv(path, 3), 0);
+  ASSERT_TRUE(WriteFileAtomic(path, "phase,env_steps\n2,2048\n").ok());
+  EXPECT_EQ(TruncateMetricsCsv(path, 3).status().code(), absl::StatusCode::kDataLoss);
 }
 
 }  // namespace

@@ -2,7 +2,10 @@
 
 #include <atomic>
 #include <filesystem>
+#include <chrono>
 #include <fstream>
+#include <regex>
+#include <sstream>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -13,8 +16,10 @@
 #include "common/rl/config.h"
 #include "common/util/csv.h"
 #include "common/util/proto_io.h"
+#include "common/util/files.h"
 #include "gtest/gtest.h"
 #include "spdlog/sinks/null_sink.h"
+#include "spdlog/sinks/ostream_sink.h"
 
 namespace avdrl::rl {
 namespace {
@@ -128,6 +133,39 @@ TEST(TrainerTest, ResumeContinuesAndGuardsTheRunDir) {
   EXPECT_EQ(MetricsRows(dir), 6);
 }
 
+// A resume after a crash: latest.pb corrupt (resume falls back to the newest valid numbered
+// checkpoint), metrics.csv holding rows past that checkpoint (cut back, so no version is counted
+// twice), and a temporary left by an interrupted write (removed).
+TEST(TrainerTest, ResumeFallsBackToTheNewestValidCheckpointAndCutsMetrics) {
+  proto::RunConfig c = SmallConfig();
+  c.mutable_train()->set_checkpoint_every_updates(1);
+  c.mutable_train()->set_keep_checkpoints(3);
+  const std::string dir = RunDir("crash");
+  ASSERT_TRUE(Train(c, dir, false).ok());  // versions 1-4, ckpt-2..4 kept
+  // latest.pb (version 4) and ckpt-4 corrupted: version 3 is the newest valid.
+  for (const char* name : {"latest.pb", "ckpt-0000000004.pb"}) {
+    const std::string path = dir + "/checkpoints/" + name;
+    absl::StatusOr<std::string> bytes = ReadFile(path);
+    ASSERT_TRUE(bytes.ok());
+    ASSERT_TRUE(WriteFileAtomic(path, bytes->substr(0, bytes->size() - 100)).ok());
+  }
+  ASSERT_TRUE(WriteFileAtomic(dir + "/checkpoints/.latest.pb.tmpQ1w2E3", "torn").ok());
+  EXPECT_EQ(MetricsRows(dir), 4);
+  c.mutable_train()->set_total_env_steps(384);  // to version 6
+  ASSERT_TRUE(Train(c, dir, true).ok());
+  const proto::Checkpoint after = Latest(dir);
+  EXPECT_EQ(after.counters().policy_version(), 6);
+  EXPECT_EQ(after.counters().env_steps(), 384);
+  // Rows 1-3, then 4-6 redone from version 3: every version once.
+  absl::StatusOr<CsvTable> t = ReadNumericCsv(dir + "/metrics.csv", true);
+  ASSERT_TRUE(t.ok());
+  const int v = t->Column("policy_version");
+  std::vector<int> versions;
+  for (const auto& row : t->rows) versions.push_back(static_cast<int>(row[v]));
+  EXPECT_EQ(versions, (std::vector<int>{1, 2, 3, 4, 5, 6}));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/checkpoints/.latest.pb.tmpQ1w2E3"));
+}
+
 TEST(TrainerTest, ImitationStageThenPpo) {
   // An expert: the small baseline of a first run.
   const std::string expert_dir = RunDir("expert");
@@ -185,6 +223,51 @@ TEST(TrainerTest, StopFlagCheckpointsAndReturns) {
   o.stop_at_env_steps = 128;
   ASSERT_TRUE(RunTraining(SmallConfig(), o, QuietLog()).ok());
   EXPECT_EQ(Latest(dir).counters().env_steps(), 128);
+}
+
+TEST(TrainerTest, ProgressLineCountsToTheStopTarget) {
+  // --stop-at-env-steps 128 of a 100,000-step run: the percentage and the ETA are to 128.
+  proto::RunConfig c = SmallConfig();
+  c.mutable_train()->set_total_env_steps(100000);
+  c.mutable_train()->set_checkpoint_every_updates(0);
+  std::ostringstream text;
+  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(text);
+  sink->set_pattern("%v");
+  auto log = std::make_shared<spdlog::logger>("test", sink);
+  TrainerOptions o;
+  o.run_dir = RunDir("progress");
+  o.stop_at_env_steps = 128;
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_TRUE(RunTraining(c, o, log).ok());
+  const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::vector<std::string> lines;
+  std::istringstream in(text.str());
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("[ppo] update", 0) == 0) lines.push_back(line);
+  }
+  ASSERT_EQ(lines.size(), 2u) << text.str();  // 2 envs x 32 steps per update
+  EXPECT_NE(lines[0].find("env steps 64/128 (50.0%) [stop target; run total 100000]"), std::string::npos)
+      << lines[0];
+  EXPECT_NE(lines[1].find("env steps 128/128 (100.0%) [stop target; run total 100000]"), std::string::npos)
+      << lines[1];
+  EXPECT_NE(lines[1].find("| ETA 0 s"), std::string::npos) << lines[1];
+  // After the first update, half of the steps to the target are left: the ETA is this stage's
+  // time so far, so at most the whole run (not the ~1,500 times more that 99,936 steps would take).
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(lines[0], m, std::regex("\\| ETA (\\d+) s$"))) << lines[0];
+  EXPECT_LE(std::stod(m[1]), run_s + 1) << lines[0];
+
+  // Without a stop target, the line counts to the run's total and carries no note.
+  proto::RunConfig full = SmallConfig();
+  std::ostringstream text2;
+  auto sink2 = std::make_shared<spdlog::sinks::ostream_sink_mt>(text2);
+  sink2->set_pattern("%v");
+  TrainerOptions o2;
+  o2.run_dir = RunDir("progress_full");
+  ASSERT_TRUE(RunTraining(full, o2, std::make_shared<spdlog::logger>("test", sink2)).ok());
+  EXPECT_NE(text2.str().find("env steps 64/256 (25.0%) | return100"), std::string::npos) << text2.str();
+  EXPECT_NE(text2.str().find("env steps 256/256 (100.0%) | return100"), std::string::npos) << text2.str();
+  EXPECT_EQ(text2.str().find("stop target"), std::string::npos) << text2.str();
 }
 
 }  // namespace
