@@ -72,8 +72,16 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (report_only) {
+    if (absl::Status s = avdrl::sweep::CheckSameSweep(*plan, out); !s.ok()) {
+      std::cerr << "avdrl-sweep: error: " << s.message() << "\n";
+      return 1;
+    }
     const auto states = avdrl::sweep::ReadTrialStates(*plan, out);
-    if (absl::Status s = avdrl::sweep::WriteSweepResults(*plan, states, out); !s.ok()) {
+    if (!states.ok()) {
+      std::cerr << "avdrl-sweep: error: " << states.status().message() << "\n";
+      return 1;
+    }
+    if (absl::Status s = avdrl::sweep::WriteSweepResults(*plan, *states, out); !s.ok()) {
       std::cerr << "avdrl-sweep: error: " << s.message() << "\n";
       return 1;
     }

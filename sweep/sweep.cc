@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -17,10 +18,14 @@
 #include <set>
 #include <thread>
 
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/strip.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
+#include "common/rl/checkpoint.h"
 #include "common/rl/config.h"
 #include "common/rl/presets.h"
 #include "common/sim/rng.h"
@@ -30,6 +35,7 @@
 #include "evaluator/gnuplot.h"
 #include "evaluator/html_report.h"
 #include "evaluator/metrics.h"
+#include "google/protobuf/util/message_differencer.h"
 
 extern char** environ;
 
@@ -76,11 +82,41 @@ absl::Status ValidateSweepConfig(const proto::SweepConfig& s) {
   if (s.has_base_config() == s.has_base_preset() || (s.base_config().empty() && s.base_preset().empty())) {
     return bad("give exactly one of base_config (a RunConfig file) or base_preset");
   }
+  // The sweep's own fields set these; an override of them would be silently replaced.
+  auto reserved = [](absl::string_view field) {
+    return field == "train.seed" || field == "train.total_env_steps";
+  };
+  for (const std::string& a : s.set()) {
+    const std::string field(absl::StripAsciiWhitespace(a.substr(0, a.find('='))));
+    if (reserved(field)) {
+      return bad(absl::StrCat("set '", a, "': use the sweep's ", field == "train.seed" ? "seeds" : "total_env_steps",
+                              " field instead"));
+    }
+  }
+  if (s.search() == proto::SEARCH_RANDOM && s.parameter_size() == 0) {
+    return bad("random search without parameters would train the same configuration `trials` times");
+  }
   std::set<std::string> fields;
   for (int i = 0; i < s.parameter_size(); ++i) {
     const proto::SweepParameter& p = s.parameter(i);
     const std::string where = absl::StrCat("parameter ", i + 1, " (", p.field(), ")");
     if (p.field().empty()) return bad(absl::StrCat("parameter ", i + 1, " has no field"));
+    if (reserved(p.field())) {
+      return bad(absl::StrCat(where, ": use the sweep's ", p.field() == "train.seed" ? "seeds" : "total_env_steps",
+                              " field instead"));
+    }
+    std::set<std::string> texts;
+    std::set<double> numbers;
+    for (const std::string& v : p.values()) {
+      double x;
+      const bool numeric = absl::SimpleAtod(v, &x);
+      if (!texts.insert(std::string(absl::StripAsciiWhitespace(v))).second || (numeric && !numbers.insert(x).second)) {
+        return bad(absl::StrCat(where, ": value '", v, "' is listed twice"));
+      }
+    }
+    if (p.integer() && p.has_min() && p.has_max() && std::ceil(p.min()) > std::floor(p.max())) {
+      return bad(absl::StrCat(where, ": the integer range [", p.min(), ", ", p.max(), "] holds no integer"));
+    }
     if (!fields.insert(p.field()).second) return bad(absl::StrCat(where, ": the field is varied twice"));
     const bool range = p.has_min() || p.has_max();
     if (p.values_size() > 0 && range) return bad(absl::StrCat(where, ": give values or min/max, not both"));
@@ -176,9 +212,12 @@ absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::
   if (plan.total_env_steps <= 0) return absl::InvalidArgumentError("the trials' total_env_steps is 0");
   for (double f : sweep.pruning().rung_fraction()) {
     const int64_t steps = static_cast<int64_t>(std::llround(f * static_cast<double>(plan.total_env_steps)));
-    if (steps > 0 && (plan.rung_steps.empty() || steps > plan.rung_steps.back()) && steps < plan.total_env_steps) {
-      plan.rung_steps.push_back(steps);
+    if (steps <= 0 || (!plan.rung_steps.empty() && steps <= plan.rung_steps.back()) || steps >= plan.total_env_steps) {
+      return absl::InvalidArgumentError(absl::StrCat("pruning.rung_fraction ", f, " is ", steps, " of ",
+                                                     plan.total_env_steps,
+                                                     " env steps: not a distinct rung between 0 and the end"));
     }
+    plan.rung_steps.push_back(steps);
   }
 
   // The configurations: field -> value lists.
@@ -211,8 +250,11 @@ absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::
           v.push_back({p.field(), p.values(static_cast<int>(rng.Integer(p.values_size())))});
         } else if (p.log()) {
           v.push_back({p.field(), NumberText(std::exp(rng.Uniform(std::log(p.min()), std::log(p.max()))), p.integer())});
+        } else if (p.integer()) {
+          const int64_t lo = static_cast<int64_t>(std::ceil(p.min())), hi = static_cast<int64_t>(std::floor(p.max()));
+          v.push_back({p.field(), absl::StrCat(lo + rng.Integer(hi - lo + 1))});
         } else {
-          v.push_back({p.field(), NumberText(rng.Uniform(p.min(), p.max()), p.integer())});
+          v.push_back({p.field(), NumberText(rng.Uniform(p.min(), p.max()), false)});
         }
       }
       configs.push_back(std::move(v));
@@ -315,11 +357,18 @@ std::vector<ConfigResult> RankConfigs(const SweepPlan& plan, const std::vector<S
     r.feasible = r.seeds_done > 0 && m("crash_rate") <= o.max_crash_rate() && m("offroad_rate") <= o.max_offroad_rate();
   }
   std::vector<ConfigResult> ranked = out;
-  auto tier = [](const ConfigResult& r) { return r.seeds_done == 0 ? 2 : (r.feasible ? 0 : 1); };
+  // Every seed evaluated and feasible, then every seed evaluated but infeasible, then those with a
+  // pruned or failed seed (their mean would cover only the seeds that survived), then nothing
+  // evaluated; within a tier by objective.
+  auto tier = [](const ConfigResult& r) {
+    if (r.seeds_done == 0) return 3;
+    if (r.seeds_pruned > 0 || r.seeds_failed > 0) return 2;
+    return r.feasible ? 0 : 1;
+  };
   std::stable_sort(ranked.begin(), ranked.end(), [&](const ConfigResult& a, const ConfigResult& b) {
     if (tier(a) != tier(b)) return tier(a) < tier(b);
-    if (tier(a) == 2) return false;
-    return a.objective > b.objective;
+    if (tier(a) == 3) return false;
+    return OrMinusInf(a.objective) > OrMinusInf(b.objective);
   });
   for (size_t i = 0; i < ranked.size(); ++i) ranked[i].rank = static_cast<int>(i) + 1;
   return ranked;
@@ -468,8 +517,8 @@ std::pair<int64_t, double> LastPpoRow(const std::string& run_dir) {
 
 class Runner {
  public:
-  Runner(const SweepPlan& plan, const RunnerOptions& o)
-      : plan_(plan), o_(o), states_(ReadTrialStates(plan, o.sweep_dir)) {}
+  Runner(const SweepPlan& plan, const RunnerOptions& o, std::vector<SweepTrialState> states)
+      : plan_(plan), o_(o), states_(std::move(states)) {}
 
   absl::Status Run() {
     const int n = static_cast<int>(plan_.trials.size());
@@ -505,7 +554,7 @@ class Runner {
   }
 
  private:
-  bool Stopped() const { return o_.stop != nullptr && o_.stop->load(); }
+  bool Stopped() const { return write_failed_.load() || (o_.stop != nullptr && o_.stop->load()); }
 
   void Print(const std::string& line) {
     if (o_.console == nullptr) return;
@@ -528,7 +577,11 @@ class Runner {
       std::lock_guard<std::mutex> lock(mu_);
       copy = states_[i];
     }
-    if (absl::Status s = WriteState(dir, copy); !s.ok()) Print(absl::StrCat("sweep: warning: ", s.message()));
+    if (absl::Status s = WriteState(dir, copy); !s.ok()) {
+      // The state is what a resume continues from: without it the sweep cannot go on safely.
+      Print(absl::StrCat("sweep: error: ", s.message(), "; stopping"));
+      write_failed_ = true;
+    }
     cv_.notify_all();
   }
 
@@ -596,13 +649,24 @@ class Runner {
           }
           for (const std::string& s : t.sets) argv.insert(argv.end(), {"--set", s});
           argv.insert(argv.end(), {"--seed", absl::StrCat(t.seed), "--run-dir", run_dir});
-          if (fs::exists(Join(run_dir, "checkpoints/latest.pb"))) argv.push_back("--resume");
+          // As rl::StartRun decides: a run dir with any checkpoint is resumed (a kill between the
+          // first ckpt-N and latest.pb leaves only the numbered one).
+          if (fs::exists(Join(run_dir, "checkpoints/latest.pb")) ||
+              !rl::CheckpointStore(Join(run_dir, "checkpoints"), 1).List().empty()) {
+            argv.push_back("--resume");
+          }
           if (!final_segment) argv.insert(argv.end(), {"--stop-at-env-steps", absl::StrCat(stops[r])});
           bool interrupted = false;
           absl::StatusOr<int> rc = RunChild(argv, log, o_.stop, &interrupted);
           if (interrupted || Stopped()) return;  // resumable: the state stays TRAINING
           if (!rc.ok()) return Fail(i, dir, std::string(rc.status().message()));
           if (*rc != 0) return Fail(i, dir, absl::StrCat("avdrl-train exited with ", *rc));
+          // avdrl-train also exits 0 when it was stopped by a signal of its own: check the target.
+          const int64_t reached = LastPpoRow(run_dir).first;
+          if (reached < stops[r]) {
+            return Fail(i, dir, absl::StrCat("avdrl-train stopped at ", std::max<int64_t>(reached, 0), " of ", stops[r],
+                                             " env steps"));
+          }
         }
         if (final_segment) break;
         const double value = LastPpoRow(run_dir).second;
@@ -610,13 +674,15 @@ class Runner {
         std::vector<double> earlier;
         {
           std::unique_lock<std::mutex> lock(mu_);
-          cv_.wait(lock, [&] {
+          // Polled as well as notified: a stop raised while waiting wakes it within 100 ms.
+          while (!cv_.wait_for(lock, std::chrono::milliseconds(100), [&] {
             if (Stopped()) return true;
             for (int j = 0; j < i; ++j) {
               if (!PastRung(j, r)) return false;
             }
             return true;
-          });
+          })) {
+          }
           if (Stopped()) return;
           for (int j = 0; j < i; ++j) {
             if (states_[j].rung_size() > static_cast<int>(r)) earlier.push_back(states_[j].rung(static_cast<int>(r)).train_return());
@@ -688,45 +754,74 @@ class Runner {
   std::condition_variable cv_;
   std::vector<SweepTrialState> states_;
   std::atomic<int> next_{0};
+  std::atomic<bool> write_failed_{false};
   std::mutex print_mu_;
 };
 
 }  // namespace
 
-std::vector<SweepTrialState> ReadTrialStates(const SweepPlan& plan, const std::string& sweep_dir) {
+absl::StatusOr<std::vector<SweepTrialState>> ReadTrialStates(const SweepPlan& plan, const std::string& sweep_dir) {
   std::vector<SweepTrialState> states(plan.trials.size());
   for (size_t i = 0; i < plan.trials.size(); ++i) {
     const std::string path = Join(TrialDir(sweep_dir, plan.trials[i]), "state.pbtxt");
     if (!fs::exists(path)) continue;
-    SweepTrialState s;
-    if (ReadTextProtoFile(path, &s).ok()) states[i] = s;
+    if (absl::Status s = ReadTextProtoFile(path, &states[i]); !s.ok()) {
+      return absl::DataLossError(absl::StrCat("trial ", plan.trials[i].name, ": ", s.message(),
+                                              " (fix or delete the file to run the trial again)"));
+    }
   }
   return states;
+}
+
+absl::Status CheckSameSweep(const SweepPlan& plan, const std::string& sweep_dir) {
+  const std::string copy = Join(sweep_dir, "sweep.pbtxt");
+  if (!fs::exists(copy)) return absl::OkStatus();
+  proto::SweepConfig before;
+  if (absl::Status s = ReadTextProtoFile(copy, &before); !s.ok()) return s;
+  proto::SweepConfig now = plan.sweep;
+  // How many trials run at once does not change what they compute.
+  before.clear_parallel();
+  now.clear_parallel();
+  if (!google::protobuf::util::MessageDifferencer::Equivalent(before, now)) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        sweep_dir, " holds a different sweep (", copy, "); use another --out, or the same sweep file to resume"));
+  }
+  return absl::OkStatus();
 }
 
 absl::Status RunSweep(const SweepPlan& plan, const RunnerOptions& options) {
   std::error_code ec;
   fs::create_directories(Join(options.sweep_dir, "trials"), ec);
   if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.sweep_dir, ": ", ec.message()));
+  // One avdrl-sweep per folder: two would run two trainers in one run dir.
+  const std::string lock_path = Join(options.sweep_dir, ".lock");
+  const int lock_fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd < 0) return absl::InternalError(absl::StrCat("cannot open ", lock_path, ": ", std::strerror(errno)));
+  if (::flock(lock_fd, LOCK_EX | LOCK_NB) != 0) {
+    ::close(lock_fd);
+    return absl::FailedPreconditionError(absl::StrCat(
+        options.sweep_dir, " is in use by another avdrl-sweep (", lock_path,
+        " is locked); wait for it, or stop it (its trainers stop with it)"));
+  }
+  struct Unlock {
+    int fd;
+    ~Unlock() { ::close(fd); }
+  } unlock{lock_fd};
   // The sweep file as read; a different sweep in the same folder is refused (its trial names
   // would mean other configurations).
+  if (absl::Status s = CheckSameSweep(plan, options.sweep_dir); !s.ok()) return s;
   const std::string copy = Join(options.sweep_dir, "sweep.pbtxt");
-  if (fs::exists(copy)) {
-    proto::SweepConfig before;
-    if (absl::Status s = ReadTextProtoFile(copy, &before); !s.ok()) return s;
-    if (before.SerializeAsString() != plan.sweep.SerializeAsString()) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          options.sweep_dir, " holds a different sweep (", copy, "); use another --out, or the same sweep file to resume"));
-    }
-  } else if (absl::Status s = WriteTextProtoFile(copy, plan.sweep); !s.ok()) {
-    return s;
+  if (!fs::exists(copy)) {
+    if (absl::Status s = WriteTextProtoFile(copy, plan.sweep); !s.ok()) return s;
   }
   for (const char* b : {"avdrl-train", "avdrl-evaluator"}) {
     if (access(Join(options.bin_dir, b).c_str(), X_OK) != 0) {
       return absl::NotFoundError(absl::StrCat(Join(options.bin_dir, b), " not found (--bin)"));
     }
   }
-  Runner runner(plan, options);
+  absl::StatusOr<std::vector<SweepTrialState>> states = ReadTrialStates(plan, options.sweep_dir);
+  if (!states.ok()) return states.status();
+  Runner runner(plan, options, std::move(*states));
   return runner.Run();
 }
 

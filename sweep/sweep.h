@@ -113,14 +113,21 @@ struct RunnerOptions {
 };
 
 // Runs (or resumes) every trial not yet done, then writes results.csv, trials.csv and index.html.
-// Trials are taken in plan order by `parallel` workers; a trial at a rung waits until every
+// One avdrl-sweep at a time per folder (an flock on DIR/.lock). Trials are taken in plan order by
+// `parallel` workers; a trial at a rung waits until every
 // earlier trial has passed that rung (or stopped before it), so pruning decisions do not depend on
 // timing. A trial that fails is recorded FAILED with the reason and the sweep goes on; resume
 // retries it.
 absl::Status RunSweep(const SweepPlan& plan, const RunnerOptions& options);
 
-// Reads every trial's state (PENDING for a trial without one).
-std::vector<proto::SweepTrialState> ReadTrialStates(const SweepPlan& plan, const std::string& sweep_dir);
+// Reads every trial's state (PENDING for a trial without one); DataLoss naming the trial for a
+// state file that does not parse.
+absl::StatusOr<std::vector<proto::SweepTrialState>> ReadTrialStates(const SweepPlan& plan,
+                                                                    const std::string& sweep_dir);
+
+// FailedPrecondition when sweep_dir holds another sweep (its sweep.pbtxt differs from the plan's in
+// anything but `parallel`); OK for a folder without one.
+absl::Status CheckSameSweep(const SweepPlan& plan, const std::string& sweep_dir);
 
 // results.csv, trials.csv and index.html from the trials' states and metrics.
 absl::Status WriteSweepResults(const SweepPlan& plan, const std::vector<proto::SweepTrialState>& states,

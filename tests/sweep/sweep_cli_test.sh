@@ -51,11 +51,26 @@ wait "$pg" 2>/dev/null || true
 pg=""
 [ ! -f "$out/results.csv" ] || fail "the killed sweep wrote results.csv"
 grep -q "status: TRAINING" "$out"/trials/*/state.pbtxt || fail "no trial was training when killed"
+# The trials killed with a checkpoint, and the version each must resume from.
+killed=()
+for f in "$out"/trials/*/state.pbtxt; do
+  t=$(basename "$(dirname "$f")")
+  grep -q "status: TRAINING" "$f" || continue
+  [ -f "$out/trials/$t/run/checkpoints/latest.pb" ] || continue
+  killed+=("$t")
+done
+((${#killed[@]})) || fail "no trial had a checkpoint when the sweep was killed"
 
 # Resume: the same command finishes every trial.
 "$SWEEP" "$T/tiny.pbtxt" --out "$out" --parallel 2 > "$T/run2.log" 2>&1 || fail "resume: $(cat "$T/run2.log")"
 grep -q "avdrl-sweep: done" "$T/run2.log" || fail "resume did not finish: $(cat "$T/run2.log")"
-grep -l "resumed" "$out"/trials/*/run/train.log > /dev/null || fail "no trial resumed its avdrl-train run"
+# Every trial killed with a checkpoint continued from it (its run has one "resumed" line more
+# than its rungs explain: a rung is a stop and a --resume too).
+for t in "${killed[@]}"; do
+  resumes=$(grep -c "resumed" "$out/trials/$t/run/train.log" || true)
+  rungs=$(grep -c "^rung" "$out/trials/$t/state.pbtxt" || true)
+  [ "$resumes" -gt "$rungs" ] || fail "$t was killed with a checkpoint but did not resume it ($resumes resumes, $rungs rungs)"
+done
 for f in results.csv trials.csv index.html sweep.pbtxt figures/param1.gp figures/curves.gp; do
   [ -s "$out/$f" ] || fail "no $f"
 done
@@ -64,14 +79,21 @@ done
 for t in c000-s0 c000-s1 c001-s0 c001-s1; do
   st=$(sed -n 's/^status: //p' "$out/trials/$t/state.pbtxt")
   case "$st" in DONE|PRUNED) ;; *) fail "$t ended $st" ;; esac
-  # Every rung decision follows the median rule: pruned exactly when the return is below a known median.
-  awk -v t="$t" -v st="$st" '
-    /train_return:/ { r = $2 } /median:/ { m = $2 }
-    END {
-      known = (m != "" && m != "nan" && m != "-nan")
-      pruned = (st == "PRUNED")
-      if (pruned != (known && r + 0 < m + 0)) { print "FAIL: " t " " st " return " r " median " m; exit 1 }
-    }' "$out/trials/$t/state.pbtxt" || fail "median rule violated by $t"
+  # Every rung decision follows the median rule, recomputed here from the earlier trials' returns
+  # (plan order c000-s0, c000-s1, c001-s0, c001-s1; at least 3 values known with this one).
+  r=$(sed -n 's/^ *train_return: //p' "$out/trials/$t/state.pbtxt")
+  earlier=()
+  for e in c000-s0 c000-s1 c001-s0 c001-s1; do
+    [ "$e" = "$t" ] && break
+    x=$(sed -n 's/^ *train_return: //p' "$out/trials/$e/state.pbtxt")
+    [ -n "$x" ] && earlier+=("$x")
+  done
+  want=$(printf '%s\n' "${earlier[@]}" | sort -g | awk -v r="$r" -v n="${#earlier[@]}" '
+    { v[NR] = $1 } END {
+      if (n + 1 < 3 || n == 0) { print "DONE"; exit }
+      m = (n % 2) ? v[(n + 1) / 2] : (v[n / 2] + v[n / 2 + 1]) / 2
+      print (r + 0 < m + 0) ? "PRUNED" : "DONE" }')
+  [ "$st" = "$want" ] || fail "$t ended $st; the median rule on ${earlier[*]} and $r says $want"
   if [ "$st" = DONE ]; then
     [ -s "$out/trials/$t/eval/episodes.csv" ] || fail "$t has no evaluation"
     grep -q "objective:" "$out/trials/$t/state.pbtxt" || fail "$t has no objective"
@@ -93,6 +115,28 @@ grep -q "training" "$T/run3.log" && fail "a finished sweep trained again: $(cat 
 rm "$out/results.csv"
 "$SWEEP" "$T/tiny.pbtxt" --out "$out" --report > /dev/null || fail "--report"
 [ -s "$out/results.csv" ] || fail "--report did not write results.csv"
+
+# Ctrl-C: a running sweep stops within seconds (trials at a checkpoint, none left running) with
+# exit 130; a second avdrl-sweep on the same folder meanwhile is refused.
+cp "$T/tiny.pbtxt" "$T/int.pbtxt"
+sed -i 's/^seeds: 1$/seeds: 1\nseeds: 2/' "$T/int.pbtxt"
+"$SWEEP" "$T/int.pbtxt" --out "$T/int" --parallel 2 > "$T/int.log" 2>&1 &
+sp=$!
+for _ in $(seq 1 300); do
+  grep -q "status: TRAINING" "$T"/int/trials/*/state.pbtxt 2>/dev/null && break
+  sleep 0.1
+done
+set +e
+msg=$("$SWEEP" "$T/int.pbtxt" --out "$T/int" 2>&1); rc=$?
+set -e
+[ "$rc" -eq 1 ] && echo "$msg" | grep -q "in use by another avdrl-sweep" || fail "second sweep on one folder: $rc $msg"
+kill -INT "$sp"
+for _ in $(seq 1 200); do kill -0 "$sp" 2>/dev/null || break; sleep 0.1; done
+kill -0 "$sp" 2>/dev/null && fail "the sweep did not stop within 20 s of SIGINT"
+set +e; wait "$sp"; rc=$?; set -e
+[ "$rc" -eq 130 ] || fail "SIGINT exit $rc, not 130: $(cat "$T/int.log")"
+grep -q "run the same command again to resume it" "$T/int.log" || fail "no resume hint: $(cat "$T/int.log")"
+pgrep -f "avdrl-train.*$T/int/" > /dev/null && fail "trainers left running after SIGINT"
 
 # Errors: another sweep in the same folder, a bad field, a bad sweep file.
 sed 's/weight_speed" values: "0.4"/weight_speed" values: "0.5"/' "$T/tiny.pbtxt" > "$T/other.pbtxt"

@@ -59,7 +59,31 @@ TEST(SweepConfigTest, RejectsBadSweepsNamingTheField) {
             "objective.term crash_rate: weight must be finite");
   EXPECT_EQ(Error(std::string(kBase) + "objective { max_crash_rate: 2 }"), "objective.max_crash_rate must be in [0, 1], got 2");
   EXPECT_EQ(Error(std::string(kBase) + "objective { episodes: 0 }"), "objective.episodes must be in [1, 1000000], got 0");
+  EXPECT_EQ(Error(std::string(kBase) + "set: 'train.seed=3'"), "set 'train.seed=3': use the sweep's seeds field instead");
+  EXPECT_EQ(Error(std::string(kBase) + "set: 'train.total_env_steps = 9'"),
+            "set 'train.total_env_steps = 9': use the sweep's total_env_steps field instead");
+  EXPECT_EQ(Error(std::string(kBase) + "parameter { field: 'train.seed' values: '1' }"),
+            "parameter 1 (train.seed): use the sweep's seeds field instead");
+  EXPECT_EQ(Error(std::string(kBase) + "search: SEARCH_RANDOM"),
+            "random search without parameters would train the same configuration `trials` times");
+  EXPECT_EQ(Error(std::string(kBase) + "parameter { field: 'ppo.gamma' values: '0.99' values: '0.990' }"),
+            "parameter 1 (ppo.gamma): value '0.990' is listed twice");
+  EXPECT_EQ(Error(std::string(kBase) + "parameter { field: 'ppo.learning_rate_schedule' values: 'LR_LINEAR' values: 'LR_LINEAR' }"),
+            "parameter 1 (ppo.learning_rate_schedule): value 'LR_LINEAR' is listed twice");
+  EXPECT_EQ(Error(std::string(kBase) + "search: SEARCH_RANDOM parameter { field: 'ppo.num_epochs' min: 0.2 max: 0.4 integer: true }"),
+            "parameter 1 (ppo.num_epochs): the integer range [0.2, 0.4] holds no integer");
   EXPECT_TRUE(ValidateSweepConfig(Parse(kBase)).ok());
+}
+
+TEST(SweepPlanTest, RungsMustBeDistinctSteps) {
+  absl::StatusOr<SweepPlan> plan =
+      PlanSweep(Parse(std::string(kBase) + "total_env_steps: 3000 pruning { rung_fraction: 0.0001 }"), ".");
+  ASSERT_FALSE(plan.ok());
+  EXPECT_EQ(plan.status().message(),
+            "pruning.rung_fraction 0.0001 is 0 of 3000 env steps: not a distinct rung between 0 and the end");
+  plan = PlanSweep(Parse(std::string(kBase) + "total_env_steps: 10 pruning { rung_fraction: 0.5 rung_fraction: 0.52 }"), ".");
+  ASSERT_FALSE(plan.ok());
+  EXPECT_NE(plan.status().message().find("0.52 is 5 of 10"), std::string::npos) << plan.status();
 }
 
 TEST(SweepPlanTest, GridCrossesValuesLastFastestTimesSeeds) {
@@ -228,15 +252,17 @@ TEST(RankConfigsTest, FeasibleFirstThenInfeasibleThenUnevaluated) {
   states[7].set_status(proto::SweepTrialState::FAILED);
   const std::vector<ConfigResult> r = RankConfigs(*plan, states);
   ASSERT_EQ(r.size(), 4u);
-  EXPECT_EQ(r[0].config, 2);
-  EXPECT_EQ(r[0].objective, 150);
-  EXPECT_EQ(r[0].seeds_pruned, 1);
-  EXPECT_EQ(r[1].config, 1);
-  EXPECT_EQ(r[1].objective, 110);
-  EXPECT_NEAR(r[1].objective_sd, std::sqrt(200.0), 1e-12);
-  EXPECT_TRUE(r[1].feasible);
-  EXPECT_EQ(r[2].config, 0);
-  EXPECT_FALSE(r[2].feasible);
+  // c001: every seed evaluated and feasible; c000: every seed evaluated, infeasible; c002: the
+  // best mean, but over the one seed that was not pruned; c003: nothing evaluated.
+  EXPECT_EQ(r[0].config, 1);
+  EXPECT_EQ(r[0].objective, 110);
+  EXPECT_NEAR(r[0].objective_sd, std::sqrt(200.0), 1e-12);
+  EXPECT_TRUE(r[0].feasible);
+  EXPECT_EQ(r[1].config, 0);
+  EXPECT_FALSE(r[1].feasible);
+  EXPECT_EQ(r[2].config, 2);
+  EXPECT_EQ(r[2].objective, 150);
+  EXPECT_EQ(r[2].seeds_pruned, 1);
   EXPECT_EQ(r[3].config, 3);
   EXPECT_EQ(r[3].seeds_done, 0);
   EXPECT_EQ(r[3].seeds_failed, 1);
@@ -246,7 +272,15 @@ TEST(RankConfigsTest, FeasibleFirstThenInfeasibleThenUnevaluated) {
             "rank,config,seeds_done,seeds_pruned,seeds_failed,feasible,objective,objective_sd,ppo.gamma,"
             "ttc_below_1s_ratio,min_ttc_s,mean_speed_mps,distance_m,episode_return,length,lane_changes,crash_rate,"
             "offroad_rate");
-  EXPECT_NE(csv.find("\n1,c002,1,1,0,1,150,0,0.99,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("\n3,c002,1,1,0,1,150,0,0.99,"), std::string::npos) << csv;
+  // A NaN objective (an evaluation without the metric) sorts last in its tier, never undefined.
+  (*states[0].mutable_metric())["crash_rate"] = 0;  // c000 feasible: mean 190 beats c001's 110
+  EXPECT_EQ(RankConfigs(*plan, states)[0].config, 0);
+  states[0].set_objective(std::nan(""));
+  states[1].set_objective(std::nan(""));
+  const std::vector<ConfigResult> n = RankConfigs(*plan, states);
+  EXPECT_EQ(n[0].config, 1);
+  EXPECT_EQ(n[1].config, 0);
 }
 
 }  // namespace
