@@ -32,7 +32,8 @@ int main(int argc, char** argv) {
       "learner's allow-list) and --curve-server-key (the learner's .pub). --metrics-bind serves\n"
       "Prometheus metrics and /healthz, /readyz. SIGINT/SIGTERM: stop; SIGUSR1 is ignored."};
   avdrl::actor::ActorOptions options;
-  app.add_option("--learner", options.learner, "the learner's control socket, tcp://HOST:PORT")
+  app.add_option("--learner", options.learner,
+                 "the learner's control socket, tcp://HOST:PORT (or HOST:PORT)")
       ->required();
   app.add_option("--envs", options.num_envs, "env copies to run (0: all the learner has free)")
       ->check(CLI::Range(0, 4096))
@@ -60,8 +61,10 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   options.give_up_after = std::chrono::milliseconds(static_cast<int64_t>(give_up_s * 1000));
 
-  absl::StatusOr<avdrl::service::Endpoint> learner = avdrl::service::ParseEndpoint(options.learner);
-  if (!learner.ok()) return Fail(std::string(learner.status().message()));
+  // HOST:PORT means tcp://HOST:PORT; other schemes and malformed addresses are refused here.
+  absl::StatusOr<avdrl::service::Endpoint> learner = avdrl::service::ParseConnectEndpoint(options.learner);
+  if (!learner.ok()) return Fail(absl::StrCat("--learner: ", learner.status().message()));
+  options.learner = learner->ToString();
   if (!curve_key.empty()) {
     absl::StatusOr<avdrl::service::CurveKeyPair> keys = avdrl::service::ReadKeyPairFile(curve_key);
     if (!keys.ok()) return Fail(std::string(keys.status().message()));

@@ -11,6 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "common/rl/checkpoint.h"
 #include "common/rl/presets.h"
 #include "common/service/control_client.h"
 #include "common/util/csv.h"
@@ -101,7 +102,7 @@ absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& 
   report.Section("Driving metrics");
   HtmlTable table;
   table.caption = absl::StrFormat(
-      "Means over %d episodes with 95%% intervals (t for means, Wilson for rates); minimum TTC "
+      "Means over %d episodes with 95%% intervals (t for means, logit-t for the TTC < 1 s ratio, Wilson for rates); minimum TTC "
       "capped at %g s; TTC is to the same-lane leader after each step",
       summary.episodes, summary.ttc_cap_s);
   table.header = {"metric", "mean", "95% low", "95% high", "sd", "n"};
@@ -156,6 +157,36 @@ proto::RunInfo MakeRunInfo(const proto::CheckpointInfo& ckpt, const proto::SimCo
   info.mutable_lane_changes()->set_reversal_window_s(o.explain_options.reversal_window_s);
   info.set_threads(threads);
   return info;
+}
+
+// The lane changes of options().chosen (--lane-change EPISODE:STEP) that no episode had, as an
+// error naming each, with the lane changes its episode did have; OK when every one was found.
+absl::Status MissingLaneChanges(const Explainer& ex) {
+  std::vector<std::string> problems;
+  for (const auto& [episode, step] : ex.options().chosen) {
+    std::vector<std::string> steps;
+    bool found = false;
+    for (const LaneChangeEvent& e : ex.events()) {
+      if (e.episode != episode) continue;
+      found = found || e.change.step == step;
+      steps.push_back(absl::StrCat(e.change.step));
+    }
+    if (found) continue;
+    std::string why;
+    if (episode >= ex.episodes()) {
+      why = absl::StrCat("there is no episode ", episode, " (the episodes are 0 to ", ex.episodes() - 1, ")");
+    } else if (steps.empty()) {
+      why = absl::StrCat("episode ", episode, " has no lane change");
+    } else {
+      why = absl::StrCat("episode ", episode, " has no lane change at step ", step,
+                         " (its lane changes are at step", steps.size() > 1 ? "s " : " ",
+                         absl::StrJoin(steps, ", "), ")");
+    }
+    problems.push_back(absl::StrCat("--lane-change ", episode, ":", step, ": ", why));
+  }
+  if (problems.empty()) return absl::OkStatus();
+  return absl::NotFoundError(absl::StrCat(absl::StrJoin(problems, "; "), " (every lane change is in ",
+                                          kExplainFolder, "/lane_changes.csv)"));
 }
 
 }  // namespace
@@ -222,7 +253,13 @@ absl::StatusOr<Summary> EvaluatePolicy(const EvalPolicy& policy, const Evaluatio
     }
   }
   r.explainer = explainer ? &*explainer : nullptr;
-  return WriteRunOutputs(r, out_dir, out);
+  absl::StatusOr<Summary> summary = WriteRunOutputs(r, out_dir, out);
+  if (!summary.ok() || !explainer) return summary;
+  if (absl::Status missing = MissingLaneChanges(*explainer); !missing.ok()) {
+    if (o.missing_lane_changes_are_errors) return missing;
+    spdlog::warn("{} ({})", std::string(missing.message()), r.info.label());
+  }
+  return summary;
 }
 
 absl::StatusOr<std::shared_ptr<const EvalPolicy>> LoadScripted(const RunCommandOptions& o) {
@@ -358,6 +395,27 @@ bool SleepUnlessStopped(std::chrono::milliseconds d, const std::atomic<bool>* st
 
 }  // namespace
 
+absl::StatusOr<RunDirCheckpoints> ListRunDirCheckpoints(const std::string& run_dir) {
+  RunDirCheckpoints r;
+  const rl::CheckpointStore store(Path(run_dir, "checkpoints"), /*keep=*/1);  // for its names only
+  std::map<int64_t, std::string> files;
+  for (int64_t v : store.List()) files[v] = store.NumberedPath(v);
+  std::error_code ec;
+  if (std::filesystem::exists(store.LatestPath(), ec)) {
+    absl::StatusOr<proto::Checkpoint> latest = ReadCheckpointFile(store.LatestPath());
+    if (latest.ok()) {
+      const proto::TrainingCounters& c = latest->counters();
+      r.latest_version = c.policy_version();
+      r.complete = c.phase() == proto::PHASE_PPO && c.env_steps() >= latest->config().train().total_env_steps();
+      files.emplace(c.policy_version(), store.LatestPath());  // a numbered file of it wins
+    } else if (!absl::IsNotFound(latest.status())) {
+      return latest.status();
+    }
+  }
+  r.files.assign(files.begin(), files.end());
+  return r;
+}
+
 absl::Status FollowCommand(const FollowCommandOptions& o, std::ostream* out) {
   if (o.out_dir.empty()) return absl::InvalidArgumentError("--out is required");
   absl::StatusOr<CheckpointSource> source = ParseCheckpointSource(o.learner);
@@ -390,30 +448,24 @@ absl::Status FollowCommand(const FollowCommandOptions& o, std::ostream* out) {
   int new_evaluations = 0;
   auto last_new = std::chrono::steady_clock::now();
   std::string last_problem;
-  // Evaluates the checkpoint of `version` (nullopt: the latest) unless it is in the curve already;
-  // sets `stop` when the follower has to stop (cancelled, max_checkpoints reached).
+  auto warn_once = [&](const std::string& problem) {  // once per kind of problem
+    if (problem != last_problem) spdlog::warn("{}", problem);
+    last_problem = problem;
+  };
+  // Set when the follower has to stop (cancelled, max_checkpoints reached).
   bool stop = false;
-  auto evaluate = [&](std::optional<int64_t> version) -> absl::Status {
-    absl::StatusOr<proto::CheckpointReply> reply = PullCheckpoint(&client, version, o.timeout);
-    if (!reply.ok()) {
-      if (version.has_value() && absl::IsNotFound(reply.status())) {
-        spdlog::warn("checkpoint version {} was pruned by the learner before it was evaluated", *version);
-        return absl::OkStatus();
-      }
-      const std::string problem(reply.status().message());
-      if (problem != last_problem) spdlog::warn("{}", problem);  // once per kind of problem
-      last_problem = problem;
-      return absl::OkStatus();
-    }
-    last_problem.clear();
-    const int64_t got = reply->checkpoint().counters().policy_version();
+  auto stopping = [&] { return stop || (o.eval.stop != nullptr && o.eval.stop->load()); };
+  // Evaluates one checkpoint into v<VERSION>/ and adds its row to the curve, unless its version
+  // is in the curve already.
+  auto evaluate = [&](proto::Checkpoint checkpoint, const std::string& what, const std::string& source_text,
+                      const std::string& path) -> absl::Status {
+    const int64_t got = checkpoint.counters().policy_version();
     if (evaluated.count(got) > 0) return absl::OkStatus();
-    const std::string what = absl::StrCat("checkpoint version ", got, " from ", source->endpoint);
     absl::StatusOr<std::shared_ptr<EvalPolicy>> policy =
-        EvalPolicy::Create(std::move(*reply->mutable_checkpoint()), what, o.eval.sim_override);
+        EvalPolicy::Create(std::move(checkpoint), what, o.eval.sim_override);
     if (!policy.ok()) return policy.status();
-    (*policy)->mutable_info()->set_source(o.learner);
-    (*policy)->mutable_info()->set_path(reply->path());
+    (*policy)->mutable_info()->set_source(source_text);
+    (*policy)->mutable_info()->set_path(path);
     const std::string sub = Path(o.out_dir, absl::StrCat("v", got));
     absl::StatusOr<Summary> summary = EvaluatePolicy(**policy, o.eval, sub, out);
     if (absl::IsCancelled(summary.status())) {
@@ -423,6 +475,9 @@ absl::Status FollowCommand(const FollowCommandOptions& o, std::ostream* out) {
     if (!summary.ok()) return summary.status();
     rows.push_back(CurveRow((*policy)->info(), *summary));
     evaluated.insert(got);
+    // Version order, also when a run dir's file fills a gap the learner's status left.
+    std::stable_sort(rows.begin(), rows.end(),
+                     [](const std::vector<double>& a, const std::vector<double>& b) { return a[0] < b[0]; });
     if (absl::Status st = WriteCurve(o.out_dir, rows, o.eval.gnuplot); !st.ok()) return st;
     spdlog::info("curve: {} checkpoints in {}", rows.size(), curve_path);
     ++new_evaluations;
@@ -430,43 +485,94 @@ absl::Status FollowCommand(const FollowCommandOptions& o, std::ostream* out) {
     if (o.max_checkpoints > 0 && new_evaluations >= o.max_checkpoints) stop = true;
     return absl::OkStatus();
   };
-  // One round: the checkpoints to evaluate (from the learner's status), evaluated oldest first;
-  // sets *done when the learner is done and its last checkpoint is evaluated.
+  // Pulls the checkpoint of `version` (nullopt: the latest) from the learner and evaluates it;
+  // sets *unanswered when the pull failed otherwise than with "pruned" (the round ends there).
+  auto pull = [&](std::optional<int64_t> version, bool* unanswered) -> absl::Status {
+    absl::StatusOr<proto::CheckpointReply> reply = PullCheckpoint(&client, version, o.timeout);
+    if (!reply.ok()) {
+      if (version.has_value() && absl::IsNotFound(reply.status())) {
+        spdlog::warn("checkpoint version {} was pruned by the learner before it was evaluated", *version);
+        return absl::OkStatus();
+      }
+      warn_once(std::string(reply.status().message()));
+      *unanswered = true;
+      return absl::OkStatus();
+    }
+    last_problem.clear();
+    const int64_t got = reply->checkpoint().counters().policy_version();
+    const std::string what = absl::StrCat("checkpoint version ", got, " from ", source->endpoint);
+    return evaluate(std::move(*reply->mutable_checkpoint()), what, o.learner, reply->path());
+  };
+  // The run dir's checkpoint files not in the curve yet, oldest first; *complete when every one
+  // is evaluated and latest.pb shows the run complete.
+  auto from_files = [&](bool* complete) -> absl::Status {
+    absl::StatusOr<RunDirCheckpoints> files = ListRunDirCheckpoints(o.run_dir);
+    if (!files.ok()) return files.status();
+    for (const auto& [version, path] : files->files) {
+      if (evaluated.count(version) > 0) continue;
+      absl::StatusOr<proto::Checkpoint> ckpt = ReadCheckpointFile(path);
+      if (absl::IsNotFound(ckpt.status())) continue;  // pruned since it was listed
+      if (!ckpt.ok()) return ckpt.status();
+      spdlog::info("evaluating {} (checkpoint version {}) from the run dir", path, version);
+      if (absl::Status st = evaluate(std::move(*ckpt), absl::StrCat("checkpoint file '", path, "'"), path, path);
+          !st.ok()) {
+        return st;
+      }
+      if (stopping()) return absl::OkStatus();
+    }
+    *complete = files->complete;
+    return absl::OkStatus();
+  };
+  // One round: the checkpoints to evaluate (from the learner's status), evaluated oldest first,
+  // then, with a run dir and a learner that is done or silent, the run dir's files; sets *done
+  // when the follower has evaluated the run's last checkpoint.
   auto round = [&](bool* done) -> absl::Status {
     proto::Envelope req;
     req.mutable_get_status();
     absl::StatusOr<proto::Envelope> status = client.Request(std::move(req), o.timeout);
-    if (!status.ok() && (absl::IsUnavailable(status.status()) || absl::IsDeadlineExceeded(status.status()))) {
-      const std::string problem = absl::StrCat("no status reply from the learner at ", source->endpoint,
-                                               " within ", o.timeout.count(), " ms; is it running?");
-      if (problem != last_problem) spdlog::warn("{}", problem);  // once per kind of problem
-      last_problem = problem;
-      return absl::OkStatus();
-    }
+    bool unanswered =
+        !status.ok() && (absl::IsUnavailable(status.status()) || absl::IsDeadlineExceeded(status.status()));
     const bool have_status = status.ok() && status->has_status();
-    // Every checkpoint the learner wrote since the last one evaluated, oldest first, as long as
-    // it still keeps them; at the start (nothing evaluated yet) or from a learner that does not
-    // list its checkpoints, the latest.
-    std::vector<std::optional<int64_t>> todo;
-    if (have_status && !evaluated.empty()) {
-      for (int64_t v : status->status().checkpoint_versions()) {
-        if (v > *evaluated.rbegin()) todo.emplace_back(v);
+    if (unanswered) {
+      warn_once(absl::StrCat("no status reply from the learner at ", source->endpoint, " within ",
+                             o.timeout.count(), " ms; is it running?",
+                             o.run_dir.empty() ? "" : absl::StrCat(" (reading ", o.run_dir, "/checkpoints)")));
+    } else {
+      // Every checkpoint the learner wrote since the last one evaluated, oldest first, as long as
+      // it still keeps them; at the start (nothing evaluated yet) or from a learner that does not
+      // list its checkpoints, the latest.
+      std::vector<std::optional<int64_t>> todo;
+      if (have_status && !evaluated.empty()) {
+        for (int64_t v : status->status().checkpoint_versions()) {
+          if (v > *evaluated.rbegin()) todo.emplace_back(v);
+        }
+      }
+      if (todo.empty()) todo.emplace_back(std::nullopt);
+      for (const std::optional<int64_t>& v : todo) {
+        if (absl::Status st = pull(v, &unanswered); !st.ok()) return st;
+        if (stopping()) return absl::OkStatus();
+        if (unanswered) break;
       }
     }
-    if (todo.empty()) todo.emplace_back(std::nullopt);
-    for (const std::optional<int64_t>& v : todo) {
-      if (absl::Status st = evaluate(v); !st.ok()) return st;
-      if (stop || (o.eval.stop != nullptr && o.eval.stop->load())) return absl::OkStatus();
+    const bool learner_done = have_status && status->status().done();
+    bool complete = false;
+    if (!o.run_dir.empty() && (unanswered || learner_done)) {
+      if (absl::Status st = from_files(&complete); !st.ok()) return st;
+      if (stopping()) return absl::OkStatus();
     }
-    if (o.stop_when_done && have_status && status->status().done() &&
-        evaluated.count(status->status().last_checkpoint_version()) > 0) {
+    if (!o.stop_when_done) return absl::OkStatus();
+    if (learner_done && evaluated.count(status->status().last_checkpoint_version()) > 0) {
       spdlog::info("the learner is done and its last checkpoint (version {}) is evaluated",
                    status->status().last_checkpoint_version());
+      *done = true;
+    } else if (complete) {
+      spdlog::info("the run in {} is complete and its checkpoints are evaluated (last version {})", o.run_dir,
+                   evaluated.empty() ? -1 : *evaluated.rbegin());
       *done = true;
     }
     return absl::OkStatus();
   };
-  while (!stop && (o.eval.stop == nullptr || !o.eval.stop->load())) {
+  while (!stopping()) {
     bool done = false;
     if (absl::Status st = round(&done); !st.ok()) return st;
     if (stop || done) break;
@@ -511,7 +617,7 @@ absl::Status ExplainCommand(const ExplainCommandOptions& o, std::ostream* out) {
   absl::StatusOr<Summary> summary = WriteRunOutputs(r, o.out_dir, out);
   if (!summary.ok()) return summary.status();
   spdlog::info("report: {}", Path(o.out_dir, kReportFileName));
-  return absl::OkStatus();
+  return MissingLaneChanges(explainer);
 }
 
 absl::Status CompareCommand(const CompareCommandOptions& o, std::ostream* out) {

@@ -40,10 +40,16 @@ struct EvaluationOptions {
   bool progress = true;                  // the progress bar on stderr
   const std::atomic<bool>* stop = nullptr;
   std::string gnuplot;                   // "" : FigureRenderer's default
+  // A lane change of explain_options.chosen that no episode had: true, EvaluatePolicy writes
+  // every output (the report names it too) and then returns NotFound naming it (what `run
+  // --lane-change` wants); false, a warning (the follower, whose checkpoints differ).
+  bool missing_lane_changes_are_errors = true;
 };
 
 // Evaluates a loaded policy into out_dir: episodes.csv, summary.json, run_info.pbtxt, trace.pb
-// (+ trace.csv), explain/, index.html; prints the summary table to *out. Returns the summary.
+// (+ trace.csv), explain/, index.html; prints the summary table to *out. Returns the summary, or
+// (after writing everything) NotFound naming the lane changes of explain_options.chosen that no
+// episode had, when missing_lane_changes_are_errors.
 absl::StatusOr<Summary> EvaluatePolicy(const EvalPolicy& policy, const EvaluationOptions& options,
                                        const std::string& out_dir, std::ostream* out);
 
@@ -69,14 +75,33 @@ struct FollowCommandOptions {
   std::chrono::milliseconds idle_timeout{0}; // stop after this long without a new one (0: never)
   bool stop_when_done = true;                // stop once the learner reports done and its last
                                              // checkpoint is evaluated
+  // The learner's run dir, readable here (same machine or shared volume); empty: none. When the
+  // learner reports done, or does not answer (it exits when training is done), the follower
+  // also evaluates the checkpoint files of RUN_DIR/checkpoints/ (ckpt-<version>.pb, latest.pb)
+  // whose versions are not in the curve yet, oldest first; and it stops by itself, with
+  // stop_when_done, once those are evaluated and latest.pb shows the run complete (PPO phase,
+  // train.total_env_steps reached), even if it never saw the learner's "done".
+  std::string run_dir;
   EvaluationOptions eval;
 };
 // Polls the learner's status and evaluates each checkpoint it wrote since the last one evaluated
 // (those it still keeps: Status.checkpoint_versions), oldest first; the first round takes the
-// latest. A version the learner pruned before it was pulled is skipped with a warning. Checkpoint
-// versions already in curve.csv are skipped (a restarted follower continues the curve). Returns OK when it
-// stopped by itself or was asked to stop; an unreachable learner is retried until idle_timeout.
+// latest. A version the learner pruned before it was pulled is skipped with a warning; a pull
+// the learner does not answer ends the round (the next round, or run_dir's files, retries it).
+// Checkpoint versions already in curve.csv are skipped (a restarted follower continues the
+// curve); curve.csv's rows are kept in version order. Returns OK when it stopped by itself or
+// was asked to stop; an unreachable learner is retried until idle_timeout.
 absl::Status FollowCommand(const FollowCommandOptions& options, std::ostream* out);
+
+// The checkpoint files of a run dir's checkpoints/ folder by policy version, oldest first: the
+// numbered ckpt-<version>.pb files and latest.pb (listed under its own version when no numbered
+// file has it). Reads only the file names, and latest.pb; an absent folder gives an empty list.
+struct RunDirCheckpoints {
+  std::vector<std::pair<int64_t, std::string>> files;  // (version, path)
+  bool complete = false;  // latest.pb: PPO phase with train.total_env_steps reached
+  std::optional<int64_t> latest_version;               // latest.pb's version, when present
+};
+absl::StatusOr<RunDirCheckpoints> ListRunDirCheckpoints(const std::string& run_dir);
 
 struct ExplainCommandOptions {
   std::string trace;       // a trace file or a run folder holding trace.pb

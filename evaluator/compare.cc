@@ -215,7 +215,7 @@ absl::Status WriteComparison(std::vector<RunResult> runs, const std::string& out
   report.Section("Driving metrics (Fig. 6)");
   report.AddFigure(fig);
   HtmlTable means;
-  means.caption = absl::StrFormat("Means with 95%% intervals (t for means, Wilson for rates); minimum "
+  means.caption = absl::StrFormat("Means with 95%% intervals (t for means, logit-t for the TTC < 1 s ratio, Wilson for rates); minimum "
                                   "TTC capped at %g s", cap);
   means.header = {"metric"};
   for (const RunResult& r : runs) means.header.push_back(r.label);

@@ -2,7 +2,7 @@
 // paper's metrics and explainability reports. docs/evaluator.md.
 //
 //   avdrl-evaluator run --checkpoint PATH|tcp://HOST:PORT[@latest|@VERSION] --out DIR [...]
-//   avdrl-evaluator run --follow tcp://HOST:PORT --out DIR [...]
+//   avdrl-evaluator run --follow tcp://HOST:PORT [--run-dir RUN_DIR] --out DIR [...]
 //   avdrl-evaluator run --policy idm|random [--sim-config SIM.pbtxt] --out DIR [...]
 //   avdrl-evaluator explain --trace DIR|FILE --out DIR
 //   avdrl-evaluator compare DIR1 DIR2 ... --out DIR
@@ -12,6 +12,7 @@
 //   avdrl-evaluator causal --trace DIR|FILE [--head 1] --out DIR
 #include <atomic>
 #include <csignal>
+#include <filesystem>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -20,6 +21,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/status/status.h"
 #include "common/util/proto_io.h"
+#include "common/service/endpoint.h"
 #include "common/service/security.h"
 #include "evaluator/causal_subcommand.h"
 #include "evaluator/commands.h"
@@ -143,6 +145,12 @@ int main(int argc, char** argv) {
                     "--follow: write traces and explainability for every checkpoint (default: metrics only)");
   run_cmd->add_flag("--keep-following", keep_following,
                     "--follow: keep polling after the learner reports that it is done");
+  run_cmd->add_option("--run-dir", follow.run_dir,
+                      "--follow: the learner's run dir, readable here: once the learner is done or "
+                      "no longer answers (it exits when training is done), also evaluate the files "
+                      "of DIR/checkpoints/ not yet in the curve, and stop when latest.pb shows the run "
+                      "complete")
+      ->needs(follow_opt);
   std::string curve_key, curve_server_key;
   auto* ckey = run_cmd->add_option("--curve-secret-key", curve_key,
                                    "this client's CURVE key pair (NAME.key from avdrl-keygen), for a "
@@ -242,6 +250,12 @@ int main(int argc, char** argv) {
       std::cerr << "avdrl-evaluator run: give --checkpoint, --policy or --follow\n";
       return 2;
     }
+    // A learner address without a scheme, HOST:PORT[@...], means tcp://HOST:PORT[@...] (an existing
+    // file of that name stays a file); anything else is checked where it is used.
+    follow_endpoint = avdrl::service::WithTcpScheme(follow_endpoint);
+    if (!run.checkpoint.empty() && !std::filesystem::exists(run.checkpoint)) {
+      run.checkpoint = avdrl::service::WithTcpScheme(run.checkpoint, /*allow_at_suffix=*/true);
+    }
     if (absl::Status st = ParseLaneChanges(run_lane_changes, &run.eval.explain_options); !st.ok()) {
       return Report(st);
     }
@@ -273,6 +287,7 @@ int main(int argc, char** argv) {
       follow.eval = run.eval;
       follow.eval.write_trace = follow_traces && !no_trace;
       follow.eval.explain = follow_traces && !no_explain;
+      follow.eval.missing_lane_changes_are_errors = false;  // each checkpoint drives differently
       return Report(ev::FollowCommand(follow, &std::cout));
     }
     return Report(ev::RunCommand(run, &std::cout));

@@ -95,6 +95,14 @@ const char* MetricTitle(Metric m) {
 
 bool IsRate(Metric m) { return m == Metric::kCrashRate || m == Metric::kOffroadRate; }
 
+bool IsRatio(Metric m) { return m == Metric::kTtcBelow1s; }
+
+const char* IntervalName(Metric m) {
+  if (IsRate(m)) return "wilson";
+  if (IsRatio(m)) return "logit_t";
+  return "t";
+}
+
 double MetricValue(const EpisodeMetrics& e, Metric m, double ttc_cap_s) {
   switch (m) {
     case Metric::kTtcBelow1s: return e.ttc_below_1s_ratio;
@@ -125,7 +133,9 @@ Summary Summarise(const std::vector<EpisodeMetrics>& episodes, double ttc_cap_s)
     std::vector<double> x;
     x.reserve(episodes.size());
     for (const EpisodeMetrics& e : episodes) x.push_back(MetricValue(e, m, ttc_cap_s));
-    s.metric[k] = MeanConfidenceInterval(x);
+    // Ratios in [0, 1]: a t interval on the logit scale (delta method), which stays inside [0, 1]
+    // where the plain t interval of a few high ratios among many zeros goes below 0.
+    s.metric[k] = IsRatio(m) ? RatioMeanConfidenceInterval(x) : MeanConfidenceInterval(x);
   }
   return s;
 }
@@ -223,7 +233,7 @@ std::string SummaryJson(const Summary& s, const proto::RunInfo& info) {
     absl::StrAppend(&out, "    ", JsonString(MetricName(m)), ": {\"mean\": ", JsonNumber(v.mean),
                     ", \"sd\": ", JsonNumber(v.sd), ", \"ci_low\": ", JsonNumber(v.lo),
                     ", \"ci_high\": ", JsonNumber(v.hi), ", \"n\": ", v.n, ", \"interval\": ",
-                    IsRate(m) ? "\"wilson\"" : "\"t\"", "}", k + 1 < kNumMetrics ? "," : "",
+                    JsonString(IntervalName(m)), "}", k + 1 < kNumMetrics ? "," : "",
                     "\n");
   }
   out += "  }\n}\n";
@@ -231,8 +241,10 @@ std::string SummaryJson(const Summary& s, const proto::RunInfo& info) {
 }
 
 std::string SummaryTable(const Summary& s, const std::string& title) {
-  std::string out = absl::StrFormat("%s: %d episodes (95%% intervals: t for means, Wilson for rates)\n",
-                                    title, s.episodes);
+  std::string out = absl::StrFormat(
+      "%s: %d episodes (95%% intervals: t for means, t on the logit scale for the TTC ratio, Wilson "
+      "for rates)\n",
+      title, s.episodes);
   absl::StrAppendFormat(&out, "  %-26s %12s   %-27s\n", "metric", "mean", "95% interval");
   for (int k = 0; k < kNumMetrics; ++k) {
     const Metric m = static_cast<Metric>(k);

@@ -75,6 +75,11 @@ const char* MetricName(Metric m);   // a column-safe identifier, e.g. "min_ttc_s
 const char* MetricTitle(Metric m);  // e.g. "minimum TTC (s)"
 // Whether a metric is a rate over episodes (Wilson interval) rather than a mean (t interval).
 bool IsRate(Metric m);
+// Whether a metric is a mean of per-episode ratios in [0, 1] (the TTC < 1 s ratio), whose interval
+// is RatioMeanConfidenceInterval's (a t interval on the logit scale), so that it stays in [0, 1].
+bool IsRatio(Metric m);
+// The interval method of a metric in summary.json: "wilson", "logit_t" or "t".
+const char* IntervalName(Metric m);
 
 // The value of `m` for one episode (min TTC capped at ttc_cap_s; rates as 0/1).
 double MetricValue(const EpisodeMetrics& e, Metric m, double ttc_cap_s);
@@ -93,7 +98,7 @@ std::string EpisodesCsv(const std::vector<EpisodeMetrics>& episodes);
 absl::StatusOr<std::vector<EpisodeMetrics>> ReadEpisodesCsv(const std::string& path);
 
 // summary.json: {"label", "episodes", "ttc_cap_s", "metrics": {name: {mean, sd, ci_low, ci_high,
-// n, interval}}} plus the RunInfo's checkpoint fields.
+// n, interval}}} plus the RunInfo's checkpoint fields; interval is IntervalName.
 std::string SummaryJson(const Summary& summary, const proto::RunInfo& info);
 // The printed table: one line per metric with mean, 95% interval and n.
 std::string SummaryTable(const Summary& summary, const std::string& title);

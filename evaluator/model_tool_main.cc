@@ -193,7 +193,8 @@ int RunForward(const std::string& ckpt_path, const std::string& obs_path,
   header.insert(header.end(), {"mean_throttle", "mean_steering", "log_std_throttle",
                                "log_std_steering", "value"});
   const int heads = net->attention_heads();
-  for (int h = 0; h < heads; ++h) {
+  // Heads are numbered 1..H, as in the paper, trace.csv and `avdrl-evaluator causal --head`.
+  for (int h = 1; h <= heads; ++h) {
     for (int j = 0; j < sim::kObsRows; ++j) header.push_back(absl::StrCat("attn_h", h, "_", sim::kSlotNames[j]));
   }
   out << absl::StrJoin(header, ",") << "\n";

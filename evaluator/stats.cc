@@ -115,6 +115,26 @@ MeanCi MeanConfidenceInterval(absl::Span<const double> x, double level) {
   return r;
 }
 
+MeanCi RatioMeanConfidenceInterval(absl::Span<const double> x, double level) {
+  // The t interval gives the mean and sd (and NaN bounds for n < 2); only the bounds change.
+  MeanCi r = MeanConfidenceInterval(x, level);
+  if (r.n < 2) return r;
+  const double m = r.mean;
+  assert(m >= 0 && m <= 1);
+  if (m <= 0 || m >= 1 || r.sd == 0) {
+    r.lo = r.hi = m;  // every value is m
+    return r;
+  }
+  // Delta method: se(logit(m)) = se(m) / (m (1 - m)).
+  const double se_logit = r.sd / std::sqrt(static_cast<double>(r.n)) / (m * (1 - m));
+  const double half = StudentTQuantile(0.5 + level / 2, r.n - 1) * se_logit;
+  const double centre = std::log(m / (1 - m));
+  auto expit = [](double z) { return 1 / (1 + std::exp(-z)); };
+  r.lo = expit(centre - half);
+  r.hi = expit(centre + half);
+  return r;
+}
+
 MeanCi WilsonInterval(int successes, int n, double level) {
   MeanCi r;
   r.n = n;

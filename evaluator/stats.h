@@ -1,5 +1,6 @@
-// Small statistics for the evaluator: means with t-based confidence intervals, Wilson intervals for
-// rates, Pearson correlation and a 2D histogram with explicitly defined bin edges.
+// Small statistics for the evaluator: means with t-based confidence intervals (on the logit scale
+// for means of ratios in [0, 1]), Wilson intervals for rates, Pearson correlation and a 2D
+// histogram with explicitly defined bin edges.
 //
 // Everything here is a pure function or a plain value type; thread-compatible.
 #ifndef AVDRL_EVALUATOR_STATS_H_
@@ -34,6 +35,17 @@ struct MeanCi {
 
 // mean +- t_{(1+level)/2, n-1} sd / sqrt(n). Non-finite values are not allowed (REQUIRES).
 MeanCi MeanConfidenceInterval(absl::Span<const double> x, double level = kConfidenceLevel);
+
+// The mean of values in [0, 1] (per-episode ratios, e.g. the fraction of steps with TTC < 1 s)
+// with an interval that stays inside [0, 1], where mean +- t sd / sqrt(n) can leave it (a few
+// episodes with a high ratio among many at 0 put the low end below 0). The method: a Student-t
+// interval on the logit scale with the delta-method standard error, mapped back,
+//   lo, hi = expit(logit(m) -+ t_{(1+level)/2, n-1} * (sd / sqrt(n)) / (m (1 - m))),
+// with m and sd the sample mean and standard deviation (as MeanConfidenceInterval reports them),
+// logit(p) = log(p / (1 - p)) and expit its inverse. Deterministic; lo < m < hi for 0 < m < 1 and
+// sd > 0. A mean of 0 or 1 means every value equals it: the interval is that point (as the t
+// interval's). NaN bounds when n < 2. REQUIRES: every value in [0, 1].
+MeanCi RatioMeanConfidenceInterval(absl::Span<const double> x, double level = kConfidenceLevel);
 
 // A proportion of successes with the Wilson score interval at `level` (sensible at 0 and 1, where
 // a t interval collapses to a point). `mean` is the proportion; sd the binomial sqrt(p (1 - p)).

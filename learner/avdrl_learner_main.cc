@@ -7,6 +7,7 @@
 
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "common/rl/config.h"
 #include "common/rl/config_flags.h"
 #include "common/service/control_client.h"
@@ -72,8 +73,9 @@ int main(int argc, char** argv) {
   auto* config_opt =
       app.add_option("--config", config_path, "RunConfig in protobuf text format")->check(CLI::ExistingFile);
   app.add_option("--preset", preset,
-                 "a built-in RunConfig instead of --config: paper (2-head attention, PPO) or "
-                 "paper_baseline (MLP)")
+                 "a built-in RunConfig instead of --config: " + absl::StrJoin(avdrl::rl::PresetNames(), ", ") +
+                     " (deploy/configs/<name>.pbtxt; paper: the 2-head attention model, paper_baseline: "
+                     "the MLP, *_sb3: with Stable-Baselines3's PPO defaults)")
       ->excludes(config_opt);
   app.add_option("--total-env-steps", total_env_steps,
                  "override train.total_env_steps (e.g. for a short run of a preset)")
@@ -114,7 +116,8 @@ int main(int argc, char** argv) {
   std::string connect;
   bool json = false;
   double timeout_s = 3;
-  status->add_option("--connect", connect, "the learner's control socket, tcp://HOST:PORT")->required();
+  status->add_option("--connect", connect,
+                     "the learner's control socket, tcp://HOST:PORT (or HOST:PORT)")->required();
   status->add_flag("--json", json, "print JSON instead of text");
   status->add_option("--timeout-s", timeout_s, "deadline of the request")
       ->check(CLI::PositiveNumber)->capture_default_str();
@@ -130,6 +133,10 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   if (status->parsed()) {
+    // HOST:PORT means tcp://HOST:PORT; anything else that is not a tcp endpoint is refused here.
+    absl::StatusOr<avdrl::service::Endpoint> ep = avdrl::service::ParseConnectEndpoint(connect);
+    if (!ep.ok()) return Fail(absl::StrCat("--connect: ", ep.status().message()));
+    connect = ep->ToString();
     zmq::context_t context;
     const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(timeout_s * 1000));
     absl::StatusOr<avdrl::proto::Status> st =

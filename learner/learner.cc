@@ -181,9 +181,10 @@ absl::Status Learner::Start() {
   if (start->resumed) {
     last_checkpoint_version_ = train_state_.counters.policy_version();
     last_checkpoint_path_ = store_.LatestPath();
+    for (const std::string& note : start->notes) log_->warn("resume: {}", note);
     log_->info("resumed {} at policy version {} ({} PPO env steps, {} imitation env steps)",
-               store_.LatestPath(), train_state_.counters.policy_version(),
-               train_state_.counters.env_steps(), train_state_.counters.imitation_env_steps());
+               start->resumed_from, train_state_.counters.policy_version(), train_state_.counters.env_steps(),
+               train_state_.counters.imitation_env_steps());
   }
   // The actors own the action-noise streams: the checkpoint's copies are their initial states
   // (so that avdrl-train can resume a learner's run).
@@ -211,6 +212,9 @@ absl::Status Learner::Start() {
   so.socket_setup = options_.socket_setup;
   so.load_checkpoint = [this](int64_t version) { return LoadCheckpoint(version); };
   server_ = std::make_unique<LearnerServer>(context_, &state_, so);
+  // The first status reply already names the run (launchers check the run dir of the learner
+  // answering on their ports).
+  UpdateStatus();
   if (absl::Status s = server_->Start(); !s.ok()) return s;
   if (options_.on_bound) {
     options_.on_bound(server_->trajectory_port(), server_->weights_port(), server_->control_port());
@@ -602,6 +606,22 @@ void Learner::UpdateStatus() {
   s.set_uptime_s(Seconds(start_, Clock::now()));
   s.set_run_dir(options_.run_dir);
   s.set_done(Done());
+  // The training episodes of the last update (unset until one has finished).
+  auto row_value = [&](const char* k) {
+    auto it = last_row_.find(k);
+    return it == last_row_.end() ? kNaN : it->second;
+  };
+  if (const double r = row_value("ep_return_mean100"); std::isfinite(r)) {
+    s.set_ep_return_mean100(r);
+  } else {
+    s.clear_ep_return_mean100();
+  }
+  if (const double c = row_value("crash_rate100"); std::isfinite(c)) {
+    s.set_crash_rate100(c);
+  } else {
+    s.clear_crash_rate100();
+  }
+  s.set_episodes(train_state_.counters.episodes());
   const auto now = Clock::now();
   if (options_.on_status && (now - last_status_hook_ >= kStatusHookInterval || Done())) {
     last_status_hook_ = now;
@@ -639,14 +659,24 @@ void Learner::MaybeProgress() {
     auto it = last_row_.find(k);
     return it == last_row_.end() ? kNaN : it->second;
   };
+  // The last update's losses, in avdrl-train's format (common/rl/trainer.cc): PPO's or the
+  // imitation stage's, whichever the last update was; nothing before the first update.
+  std::string losses;
+  if (last_row_.count("policy_loss") > 0) {
+    losses = absl::StrFormat(" | pg %.4f vf %.4f ent %.3f kl %.4f clip %.3f ev %.3f",
+                             get("policy_loss"), get("value_loss"), get("entropy"), get("approx_kl"),
+                             get("clip_fraction"), get("explained_variance"));
+  } else if (last_row_.count("imitation_loss") > 0) {
+    losses = absl::StrFormat(" | action mse %.5f value mse %.5f", get("action_mse"), get("value_mse"));
+  }
   log_->info(
-      "[{}] v{} | steps {}/{} ({:.1f}%) | {:.0f} steps/s | ETA {} | return100 {:.2f} crash {:.2f} | "
+      "[{}] v{} | steps {}/{} ({:.1f}%) | {:.0f} steps/s | ETA {} | return100 {:.2f} crash {:.2f}{} | "
       "lag {}/{:.1f}/{} | actors {}",
       PhaseName(train_state_.counters.phase()), train_state_.counters.policy_version(), done, target,
       100.0 * done / std::max<int64_t>(target, 1), steps_per_s_,
       std::isnan(eta) ? std::string("-") : absl::StrFormat("%.0f s", eta), window_.MeanReturn(),
-      window_.CrashRate(), rl::FormatMetricValue(get("lag_min")), get("lag_mean"), rl::FormatMetricValue(get("lag_max")),
-      alive);
+      window_.CrashRate(), losses, rl::FormatMetricValue(get("lag_min")), get("lag_mean"),
+      rl::FormatMetricValue(get("lag_max")), alive);
 }
 
 absl::Status Learner::Run() {

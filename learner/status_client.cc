@@ -1,5 +1,7 @@
 #include "learner/status_client.h"
 
+#include <utility>
+
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -38,6 +40,11 @@ std::string FormatStatus(const proto::Status& s) {
       s.target_env_steps(),
       s.target_env_steps() > 0 ? 100.0 * s.env_steps() / s.target_env_steps() : 0.0,
       s.steps_per_s(), s.uptime_s(), s.run_dir());
+  // The training episodes (as metrics.csv's ep_return_mean100 / crash_rate100 of the last update).
+  absl::StrAppendFormat(&out, "training return (last 100 episodes): %s, crash rate %s, episodes %d\n",
+                        s.has_ep_return_mean100() ? absl::StrFormat("%.2f", s.ep_return_mean100()) : "-",
+                        s.has_crash_rate100() ? absl::StrFormat("%.2f", s.crash_rate100()) : "-",
+                        s.episodes());
   absl::StrAppendFormat(&out, "last checkpoint: %s (version %d)\n",
                         s.last_checkpoint().empty() ? "none" : s.last_checkpoint(),
                         s.last_checkpoint_version());
@@ -69,6 +76,18 @@ std::string StatusToJson(const proto::Status& s) {
   options.always_print_primitive_fields = true;
   options.preserve_proto_field_names = true;
   (void)google::protobuf::util::MessageToJsonString(s, &json, options);
+  // always_print_primitive_fields prints an unset training return as 0; it is null instead (before
+  // the first episode), which protobuf's JSON parser reads back as unset.
+  for (const auto& [name, set] : {std::pair<const char*, bool>{"ep_return_mean100", s.has_ep_return_mean100()},
+                                  {"crash_rate100", s.has_crash_rate100()}}) {
+    if (set) continue;
+    const std::string zero = absl::StrCat("\"", name, "\": 0");
+    const size_t at = json.find(zero);
+    if (at != std::string::npos && at + zero.size() < json.size() &&
+        (json[at + zero.size()] == ',' || json[at + zero.size()] == '\n')) {
+      json.replace(at, zero.size(), absl::StrCat("\"", name, "\": null"));
+    }
+  }
   return json;
 }
 

@@ -11,16 +11,19 @@
 
 namespace avdrl::learner {
 
-// GetStatus over the control socket at `endpoint`, with a deadline. DeadlineExceeded/Unavailable
-// when the learner does not answer in time.
+// GetStatus over the control socket at `endpoint` (tcp://HOST:PORT or HOST:PORT), with a deadline.
+// DeadlineExceeded/Unavailable when the learner does not answer in time; InvalidArgument for an
+// endpoint that is not one (service::ParseConnectEndpoint).
 absl::StatusOr<proto::Status> FetchStatus(zmq::context_t* context, const std::string& endpoint,
                                           std::chrono::milliseconds timeout);
 
-// Human-readable: phase, version, steps and target, steps/s, actors (with heartbeat ages), the last
-// checkpoint, rejected messages.
+// Human-readable: phase, version, steps and target, steps/s, the training return and crash rate
+// (last 100 episodes, "-" before the first), actors (with heartbeat ages), the last checkpoint,
+// rejected messages.
 std::string FormatStatus(const proto::Status& status);
 
-// The same as JSON (protobuf's JSON mapping).
+// The same as JSON (protobuf's JSON mapping, every field printed); the training return and crash
+// rate are null before the first episode.
 std::string StatusToJson(const proto::Status& status);
 
 const char* PhaseName(proto::TrainingPhase phase);

@@ -206,7 +206,8 @@ absl::Status CheckpointStore::Save(const proto::Checkpoint& checkpoint, int64_t 
   return absl::OkStatus();
 }
 
-absl::StatusOr<proto::Checkpoint> CheckpointStore::ReadNewestValid(std::vector<std::string>* skipped) const {
+absl::StatusOr<proto::Checkpoint> CheckpointStore::ReadNewestValid(std::vector<std::string>* skipped,
+                                                                   std::string* path_read) const {
   std::vector<std::string> paths;
   if (std::filesystem::exists(LatestPath())) paths.push_back(LatestPath());
   const std::vector<int64_t> numbers = List();
@@ -217,6 +218,7 @@ absl::StatusOr<proto::Checkpoint> CheckpointStore::ReadNewestValid(std::vector<s
     absl::StatusOr<proto::Checkpoint> c = ReadCheckpoint(path);
     if (c.ok()) {
       if (skipped != nullptr) *skipped = reasons;
+      if (path_read != nullptr) *path_read = path;
       return c;
     }
     reasons.push_back(std::string(c.status().message()));

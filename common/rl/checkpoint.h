@@ -72,7 +72,9 @@ class CheckpointStore {
   // The newest checkpoint that reads and validates: latest.pb, else the numbered ones newest
   // first. `skipped` (if not null) gets one line per file passed over and why. NotFound when
   // there is no checkpoint at all; DataLoss listing the reasons when none is valid.
-  absl::StatusOr<proto::Checkpoint> ReadNewestValid(std::vector<std::string>* skipped) const;
+  // `path` (if not null) gets the file read.
+  absl::StatusOr<proto::Checkpoint> ReadNewestValid(std::vector<std::string>* skipped,
+                                                    std::string* path = nullptr) const;
 
   // Deletes the temporary files an interrupted atomic write leaves (".<name>.tmpXXXXXX"); returns
   // how many. Only for the folder's one writer (the run's trainer or learner).

@@ -85,7 +85,7 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
       start.notes.push_back(absl::StrCat("removed ", removed, " temporary file(s) of interrupted checkpoint writes"));
     }
     std::vector<std::string> skipped;
-    absl::StatusOr<proto::Checkpoint> ckpt = store.ReadNewestValid(&skipped);
+    absl::StatusOr<proto::Checkpoint> ckpt = store.ReadNewestValid(&skipped, &start.resumed_from);
     for (const std::string& why : skipped) start.notes.push_back(absl::StrCat("skipped an invalid checkpoint: ", why));
     if (!ckpt.ok()) return absl::Status(ckpt.status().code(), absl::StrCat("--resume: ", ckpt.status().message()));
     if (!SameRun(ckpt->config(), config)) {

@@ -25,6 +25,7 @@ struct RunStart {
   // over as invalid (latest.pb corrupt, ...), temporaries of interrupted writes removed, rows of
   // metrics.csv after the checkpoint's version dropped (they are redone).
   int64_t resumed_version = 0;
+  std::string resumed_from;  // the checkpoint file read
   std::vector<std::string> notes;
 };
 

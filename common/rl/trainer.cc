@@ -125,8 +125,9 @@ absl::Status Training::Start() {
     // Episode states are not checkpointed: the env copies restart from a fresh seed base.
     env_seed_base = ResumeEnvSeedBase(train.seed(), state_.counters.policy_version());
     last_checkpoint_version_ = state_.counters.policy_version();
+    for (const std::string& note : start->notes) log_->warn("resume: {}", note);
     log_->info("resumed {} at policy version {} ({} PPO env steps, {} imitation env steps)",
-               store_.LatestPath(), state_.counters.policy_version(), state_.counters.env_steps(),
+               start->resumed_from, state_.counters.policy_version(), state_.counters.env_steps(),
                state_.counters.imitation_env_steps());
   }
   if (expert_.has_value()) {
@@ -265,6 +266,11 @@ absl::Status Training::PpoStage() {
   PpoUpdater updater(&*net_, options);
   int64_t end_steps = train.total_env_steps();
   if (options_.stop_at_env_steps > 0) end_steps = std::min(end_steps, options_.stop_at_env_steps);
+  const bool stop_target = end_steps < train.total_env_steps();
+  // The progress line's ETA: this stage's pace in this process (not the imitation stage's, nor the
+  // steps a resumed run did before), to end_steps (the stop target when one is given).
+  const Clock::time_point stage_start = Clock::now();
+  const int64_t stage_start_steps = state_.counters.env_steps();
   while (state_.counters.env_steps() < end_steps && !StopRequested()) {
     const Clock::time_point t0 = Clock::now();
     collector_.Collect(&*env_, PolicyRef{&*net_, state_.params.data()}, nullptr, false,
@@ -289,13 +295,18 @@ absl::Status Training::PpoStage() {
     if (absl::Status s = AfterUpdate(&row, Seconds(t0, t1), Seconds(t1, t2), batch_.size()); !s.ok()) {
       return s;
     }
-    const double done = static_cast<double>(state_.counters.env_steps()) / train.total_env_steps();
-    const double eta_s = row.wall_s / std::max(done, 1e-9) * (1 - done);
+    const int64_t steps_now = state_.counters.env_steps();
+    const double done = static_cast<double>(steps_now) / static_cast<double>(end_steps);
+    const double stage_s = Seconds(stage_start, Clock::now());
+    const double eta_s = static_cast<double>(std::max<int64_t>(end_steps - steps_now, 0)) * stage_s /
+                         static_cast<double>(std::max<int64_t>(steps_now - stage_start_steps, 1));
     log_->info(
-        "[ppo] update {} | env steps {}/{} ({:.1f}%) | return100 {:.2f} len100 {:.1f} crash {:.2f} "
+        "[ppo] update {} | env steps {}/{} ({:.1f}%){} | return100 {:.2f} len100 {:.1f} crash {:.2f} "
         "offroad {:.2f} | pg {:.4f} vf {:.4f} ent {:.3f} kl {:.4f} clip {:.3f} ev {:.3f} | "
         "{:.0f} steps/s (collect {:.2f} s, update {:.2f} s) | ETA {:.0f} s",
-        state_.counters.updates(), state_.counters.env_steps(), train.total_env_steps(), 100 * done,
+        state_.counters.updates(), steps_now, end_steps, 100 * done,
+        stop_target ? absl::StrCat(" [stop target; run total ", train.total_env_steps(), "]")
+                    : std::string(),
         row.ep_return_mean100, row.ep_length_mean100, row.crash_rate100, row.offroad_rate100,
         stats.policy_loss, stats.value_loss, stats.entropy, stats.approx_kl, stats.clip_fraction,
         stats.explained_variance, row.steps_per_s, row.collect_s, row.update_s, eta_s);

@@ -14,6 +14,12 @@ constexpr std::chrono::milliseconds kLinger{0};
 
 ControlClient::ControlClient(zmq::context_t* context, std::string endpoint, SocketSetup setup)
     : context_(context), endpoint_(std::move(endpoint)), setup_(std::move(setup)) {
+  if (absl::StatusOr<Endpoint> ep = ParseConnectEndpoint(endpoint_); ep.ok()) {
+    endpoint_ = ep->ToString();
+  } else {
+    endpoint_error_ = ep.status();
+    return;
+  }
   Reconnect();
 }
 
@@ -24,11 +30,18 @@ void ControlClient::Reconnect() {
   // Do not queue requests on a connection that is not up: a dead learner is noticed at once.
   socket_->set(zmq::sockopt::immediate, 1);
   if (setup_) setup_(*socket_);
-  socket_->connect(endpoint_);
+  try {
+    socket_->connect(endpoint_);
+  } catch (const zmq::error_t& e) {
+    // Not expected after ParseConnectEndpoint; never let it end the process.
+    endpoint_error_ = absl::InvalidArgumentError(
+        absl::StrCat("cannot connect to '", endpoint_, "': ", e.what()));
+  }
 }
 
 absl::StatusOr<proto::Envelope> ControlClient::Request(proto::Envelope request,
                                                        std::chrono::milliseconds timeout) {
+  if (!endpoint_error_.ok()) return endpoint_error_;
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   const uint64_t id = next_request_id_++;
   request.set_protocol(kProtocolVersion);

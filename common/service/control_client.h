@@ -24,7 +24,9 @@ class ControlClient {
   // Sets options (e.g. CURVE keys) on every new socket before it connects.
   using SocketSetup = std::function<void(zmq::socket_t&)>;
 
-  // `context` must outlive the client. `endpoint` is the learner's control socket.
+  // `context` must outlive the client. `endpoint` is the learner's control socket, as
+  // ParseConnectEndpoint reads it (tcp://HOST:PORT, or HOST:PORT). An endpoint it refuses (or that
+  // zmq refuses) does not throw: every Request then fails with InvalidArgument naming it.
   ControlClient(zmq::context_t* context, std::string endpoint, SocketSetup setup = nullptr);
 
   // Sends `request` (protocol and request id are filled in) and waits for its reply until
@@ -34,6 +36,7 @@ class ControlClient {
   absl::StatusOr<proto::Envelope> Request(proto::Envelope request,
                                           std::chrono::milliseconds timeout);
 
+  // tcp://HOST:PORT (the normalised form), or the text given when it is not a valid endpoint.
   const std::string& endpoint() const { return endpoint_; }
 
  private:
@@ -43,6 +46,7 @@ class ControlClient {
   std::string endpoint_;
   SocketSetup setup_;
   std::unique_ptr<zmq::socket_t> socket_;
+  absl::Status endpoint_error_;  // why endpoint_ cannot be connected to (then socket_ is unused)
   uint64_t next_request_id_ = 1;
 };
 

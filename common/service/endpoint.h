@@ -19,9 +19,26 @@ struct Endpoint {
   bool IsLoopback() const;
 };
 
-// Parses "tcp://HOST:PORT" (PORT may be "*" when `allow_wildcard_port`). InvalidArgument otherwise,
+// Parses "tcp://HOST:PORT" (PORT may be "*" when `allow_wildcard_port`). HOST is a name or an IPv4
+// address (letters, digits, '.', '-', '_'), "*", or a bracketed IPv6 address ("[::1]"), so that
+// nothing accepted here makes zmq's connect or bind throw on its syntax. InvalidArgument otherwise,
 // naming the text and what is wrong.
 absl::StatusOr<Endpoint> ParseEndpoint(const std::string& text, bool allow_wildcard_port = false);
+
+// For the addresses people type to reach a learner (avdrl-learner status --connect, avdrl-actor
+// --learner, avdrl-evaluator run --follow / --checkpoint): "tcp://HOST:PORT", or "HOST:PORT" without
+// a scheme, taken as tcp://HOST:PORT. Refuses, with InvalidArgument naming the text, any other
+// scheme (ipc://, http://, ...), a missing port, and "*" as host or port (connect needs both).
+absl::StatusOr<Endpoint> ParseConnectEndpoint(const std::string& text);
+
+// "HOST:PORT" without a scheme (as ParseConnectEndpoint accepts it) as "tcp://HOST:PORT"; with
+// `allow_at_suffix`, also "HOST:PORT@SUFFIX" as "tcp://HOST:PORT@SUFFIX" (the suffix unchecked, e.g.
+// @latest). Any other text, a scheme's included, comes back unchanged for the caller's own checks.
+std::string WithTcpScheme(const std::string& text, bool allow_at_suffix = false);
+
+// Whether `text` starts with a URL scheme: letters, digits, '+', '-' or '.' (the first a letter)
+// followed by "://".
+bool HasScheme(const std::string& text);
 
 // The same host with another port: how an actor reaches the learner's other sockets.
 inline Endpoint WithPort(const Endpoint& e, int port) { return Endpoint{e.host, port}; }

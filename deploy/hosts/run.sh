@@ -35,7 +35,53 @@ resume="--auto-resume"
 dry_run=0
 overrides=()
 
-usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() {
+  cat <<EOF
+Usage: $0 --hosts FILE [options]
+
+Starts a learner on one host and actors on others over ssh, from a hosts file, and collects every
+process's output into a local logs folder. docs/deployment.md, section 5.
+
+Required:
+  --hosts FILE          the hosts file (below)
+
+Config (default: --preset paper):
+  --config FILE         a RunConfig in protobuf text format (its path valid on the learner's host)
+  --preset NAME         a RunConfig built into avdrl-learner: paper or paper_baseline
+  --total-env-steps N   train.total_env_steps: the PPO env steps to train for
+  --set FIELD=VALUE     set a RunConfig field, a protobuf field path (repeatable), e.g.
+                        --set ppo.learning_rate=1e-4
+  --seed N              train.seed (applied after the --set overrides)
+
+Run:
+  --run-dir DIR         the run folder, on the learner's host (default: $here/runs/hosts-<time>);
+                        a run dir that holds a checkpoint is continued (avdrl-learner --auto-resume)
+  --resume              require a checkpoint to continue from (avdrl-learner --resume)
+  --keys DIR            CURVE keys: DIR/learner.key, learner.pub, actor.key and allow/
+                        (deploy/slurm/make_keys.sh DIR); without it the learner listens
+                        unencrypted (--insecure) and a warning is printed
+  --port-base P         the learner binds 0.0.0.0 ports P (trajectories), P+1 (weights), P+2
+                        (control) and P+3 (Prometheus metrics) (default 5555)
+  --bin DIR             the binaries on every host (default: $here/build/bin)
+
+Local side:
+  --logs DIR            where the logs go (default: RUN_DIR-logs)
+  --ssh "COMMAND"       the ssh command (default: "ssh -o BatchMode=yes -o ConnectTimeout=10")
+  --dry-run             print the ssh commands instead of running them
+
+  -h, --help            this text
+
+Hosts file, one process group a line ('#' comments):
+  learner HOST [ADDRESS]             ADDRESS: where the actors reach the learner (default HOST)
+  actor   HOST [ENVS [THREADS [N]]]  N actors on HOST with ENVS env copies and THREADS threads
+                                     each (defaults 8, 1, 1)
+Paths (--bin, --config, --run-dir, --keys) must be valid on every host (a shared file system, or
+the same layout everywhere). Ctrl-C / SIGTERM stops every remote process by its pid (the learner
+writes its final checkpoint); when training ends by itself, everything exits.
+Logs: DIR/learner.log, DIR/actor-HOST-K.log, DIR/ssh.log, and at the end copies of the learner's
+learner.log and metrics.csv (DIR/run-learner.log, DIR/metrics.csv).
+EOF
+}
 while (($#)); do
   case "$1" in
     --hosts) hosts_file=$2; shift 2 ;;

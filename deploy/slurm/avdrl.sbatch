@@ -22,8 +22,8 @@
 # The learner's address is found inside the job: the first node of component 0, as Slurm knows it
 # (NodeAddr). Preemption and time limits: Slurm sends USR1 to this script 90 s before the limit
 # (--signal=B:USR1@90; "B:" because this shell has to act, and only this shell); the script asks
-# the learner for a checkpoint (SIGUSR1), waits until checkpoints/latest.pb is replaced, and
-# requeues the job (--requeue). The rerun finds latest.pb and resumes (--auto-resume); actors are
+# the learner for a checkpoint (SIGUSR1), waits until the learner's log shows it written (with its
+# version), and requeues the job (--requeue). The rerun finds latest.pb and resumes (--auto-resume); actors are
 # stateless and just reconnect. `scontrol requeue` from outside works too: the learner writes a
 # final checkpoint on the SIGTERM that precedes it.
 #
@@ -100,7 +100,17 @@ srun --het-group=1 --kill-on-bad-exit=0 \
   "${actor_security[@]}" &
 actors=$!
 
-checkpoint_id() { stat -c %i "$run_dir/checkpoints/latest.pb" 2>/dev/null || echo none; }
+# The learner acknowledges a USR1 in its log ("checkpoint requested (signal)", then "checkpoint
+# .../ckpt-<version>.pb" once written): checkpoints are told apart by version, never by file
+# identity (an atomic write's new file often gets the inode the previous one freed).
+signal_requests() { grep -c "checkpoint requested (signal)" "$run_dir/learner.log" 2>/dev/null || true; }
+# The version of the checkpoint written after the N-th request; nothing while there is none.
+signal_checkpoint_version() {
+  awk -v n="$1" '/checkpoint requested \(signal\)/ { k++; next }
+    k == n && match($0, /checkpoint [^ ]*\/ckpt-[0-9]+\.pb/) {
+      v = substr($0, RSTART, RLENGTH); sub(/.*ckpt-/, "", v); sub(/\.pb$/, "", v); print v + 0; exit }' \
+    "$run_dir/learner.log" 2>/dev/null
+}
 
 # `wait` returns early when USR1 arrives; then checkpoint, requeue and wait for the end.
 while kill -0 "$learner" 2>/dev/null; do
@@ -108,17 +118,20 @@ while kill -0 "$learner" 2>/dev/null; do
   rc=$?
   if ((requeue)); then
     requeue=0
-    before=$(checkpoint_id)
+    request=$(($(signal_requests) + 1))
     log "USR1: asking the learner for a checkpoint before the requeue"
     kill -USR1 "$learner" 2>/dev/null  # srun forwards it to the learner task
+    version=""
     for ((i = 0; i < ckpt_wait * 10; i++)); do
-      [ "$(checkpoint_id)" != "$before" ] && break
+      version=$(signal_checkpoint_version "$request")
+      [ -n "$version" ] && break
+      kill -0 "$learner" 2>/dev/null || break
       sleep 0.1
     done
-    if [ "$(checkpoint_id)" != "$before" ]; then
-      log "checkpoint written: $(readlink -f "$run_dir/checkpoints/latest.pb")"
+    if [ -n "$version" ]; then
+      log "checkpoint written: version $version ($run_dir/checkpoints/latest.pb)"
     else
-      log "warning: no new checkpoint within ${ckpt_wait} s; requeueing anyway (the SIGTERM writes one)"
+      log "warning: no checkpoint within ${ckpt_wait} s; requeueing anyway (the SIGTERM writes one)"
     fi
     log "requeueing job $SLURM_JOB_ID"
     scontrol requeue "$SLURM_JOB_ID"

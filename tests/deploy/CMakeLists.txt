@@ -22,3 +22,10 @@ foreach(t deploy_secure_service_test deploy_metrics_test deploy_k8s_manifest_tes
 endforeach()
 add_dependencies(deploy_k8s_manifest_test avdrl-evaluator)  # its flags are checked too
 add_dependencies(deploy_secure_service_test avdrl-evaluator)  # it pulls a checkpoint with CURVE
+
+# deploy/local/run.sh end to end with real processes on 127.0.0.1 (short paper-preset runs: a run to
+# the end, a second run on its ports, Ctrl-C and --resume, failed starts; about 40 s). `slow`: the
+# sanitised build would train for minutes.
+add_test(NAME deploy_local_run_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/local_run_test.sh $<TARGET_FILE_DIR:avdrl-learner>)
+set_tests_properties(deploy_local_run_test PROPERTIES LABELS "deploy;slow" TIMEOUT 600)

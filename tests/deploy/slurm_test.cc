@@ -3,9 +3,13 @@
 // of docs/deployment.md section 3.1). The heterogeneous job trains with CURVE on, gets the USR1 that
 // --signal=B:USR1@90 sends before a time limit, checkpoints, requeues itself, and the rerun resumes
 // from that checkpoint. Skipped (with the reason) where Slurm is not installed or cannot start.
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
+#include <random>
 #include <regex>
 
 #include "absl/strings/numbers.h"
@@ -32,6 +36,38 @@ using testing::WaitUntil;
 using testing::WriteText;
 
 constexpr const char* kTools[] = {"munged", "slurmctld", "slurmd", "sbatch", "scontrol", "sinfo", "scancel", "srun"};
+
+// Whether a TCP port can be bound on every address now (as the learner binds 0.0.0.0).
+bool PortFree(int port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return false;
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_ANY);
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  const bool ok = bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0;
+  close(fd);
+  return ok;
+}
+
+// The first of `n` consecutive free ports, outside the kernel's ephemeral range: srun, slurmstepd
+// and every outgoing connection take ports there at any time, so a block found free there (the
+// job's four ports, AVDRL_PORT_BASE + 0..3) can be taken before the learner binds it.
+int FreePortBlock(int n) {
+  int lo = 32768, hi = 60999;
+  std::ifstream("/proc/sys/net/ipv4/ip_local_port_range") >> lo >> hi;
+  int first = 10000, last = lo - n;
+  if (last - first < 1000) first = hi + 1, last = 65535 - n;  // an unusual range: above it
+  std::mt19937 rng(std::random_device{}());
+  std::uniform_int_distribution<int> pick(first, std::max(first, last));
+  for (int attempt = 0; attempt < 1000; ++attempt) {
+    const int base = pick(rng);
+    bool free = true;
+    for (int k = 0; k < n && free; ++k) free = PortFree(base + k);
+    if (free) return base;
+  }
+  return FreePort();
+}
 
 class SlurmTest : public ::testing::Test {
  protected:
@@ -101,7 +137,7 @@ class SlurmTest : public ::testing::Test {
     char host[256] = {0};
     gethostname(host, sizeof(host) - 1);
     std::string shorthost = std::string(host).substr(0, std::string(host).find('.'));
-    const int ctld = FreePort(), n1 = FreePort(), n2 = FreePort();
+    const int ctld = FreePortBlock(3), n1 = ctld + 1, n2 = ctld + 2;
     const std::string conf = absl::StrCat(
         "ClusterName=avdrltest\n", "SlurmctldHost=", shorthost, "(127.0.0.1)\n",
         "SlurmUser=root\nSlurmdUser=root\nAuthType=auth/munge\n", "AuthInfo=socket=", Path("munge/munge.socket"),
@@ -176,7 +212,7 @@ TEST_F(SlurmTest, HeterogeneousJobCheckpointsOnUsr1RequeuesAndResumes) {
             "train { seed: 7 num_envs: 4 steps_per_env: 32 total_env_steps: 100000000 checkpoint_every_updates: 2 }\n"
             "learner { chunk_steps: 16 heartbeat_interval_s: 0.25 heartbeat_liveness: 4 progress_interval_s: 1 }\n"
             "actor { request_timeout_s: 1 reconnect_max_s: 1 }\n");
-  const int port = FreePort();
+  const int port = FreePortBlock(4);  // trajectories, weights, control, metrics
   std::vector<std::string> submit = {
       "/usr/bin/env", "-C", dir_,
       absl::StrCat("AVDRL_BIN=", AVDRL_BINARY_DIR, "/bin"),
@@ -190,8 +226,9 @@ TEST_F(SlurmTest, HeterogeneousJobCheckpointsOnUsr1RequeuesAndResumes) {
   ASSERT_TRUE(absl::SimpleAtoi(job_, &job_number)) << sb.output;
   const std::string out_file = Path(absl::StrCat("avdrl-", job_, ".out"));
 
-  // A few updates and a checkpoint (every 2 updates).
-  ASSERT_TRUE(WaitUntil([&] { return LatestVersion() >= 4; }, 120s))
+  // A few updates and a checkpoint (every 2 updates); a job that ends first fails at once.
+  WaitUntil([&] { return LatestVersion() >= 4 || Job("JobState").empty(); }, 120s);
+  ASSERT_GE(LatestVersion(), 4)
       << "job " << job_ << " state " << Job("JobState") << "\n" << ReadText(out_file)
       << ReadText(Path("run/learner.log")) << ReadText(Path("log/slurmctld.log"));
   EXPECT_THAT(ReadText(out_file), HasSubstr("(restart 0): learner on n1 (127.0.0.1)"));
@@ -201,42 +238,67 @@ TEST_F(SlurmTest, HeterogeneousJobCheckpointsOnUsr1RequeuesAndResumes) {
   // What --signal=B:USR1@90 does 90 s before the time limit: USR1 to the batch shell only.
   testing::CommandResult sig = RunCommand({tools_["scancel"], "--batch", "--signal=USR1", job_}, 10s);
   ASSERT_EQ(sig.code, 0) << sig.output;
-  // The job requeues itself and runs again (cred_expire=5 s; poke the scheduler meanwhile).
+  // The job requeues itself and runs again (cred_expire=5 s; poke the scheduler at most once a
+  // second while the job is pending).
+  auto last_kick = std::chrono::steady_clock::now() - 1s;
   ASSERT_TRUE(WaitUntil(
       [&] {
-        if (Job("Restarts") == "1" && Job("JobState") == "RUNNING") return true;
-        if (Job("JobState") == "PENDING") {
+        const std::string state = Job("JobState");
+        if (state == "RUNNING" && Job("Restarts") == "1") return true;
+        if (state == "PENDING" && std::chrono::steady_clock::now() - last_kick >= 1s) {
           RunCommand({tools_["scontrol"], "update", absl::StrCat("JobId=", job_), "Comment=kick"}, 10s);
-          std::this_thread::sleep_for(1s);
+          last_kick = std::chrono::steady_clock::now();
         }
         return false;
       },
-      120s))
+      180s))
       << "state " << Job("JobState") << " restarts " << Job("Restarts") << "\n" << ReadText(out_file);
   const std::string out1 = ReadText(out_file);
   EXPECT_THAT(out1, HasSubstr("USR1: asking the learner for a checkpoint"));
   EXPECT_THAT(out1, HasSubstr("checkpoint written"));
   EXPECT_THAT(out1, HasSubstr(absl::StrCat("requeueing job ", job_)));
+  // The checkpoint the USR1 asked for, identified by its policy version (a file's identity, its
+  // inode, is reused by the next atomic write): the first "checkpoint .../ckpt-<version>.pb" line
+  // after "checkpoint requested (signal)" in the first run's log, no older than latest.pb was
+  // before the signal.
+  int64_t v_signal = -1;
+  EXPECT_TRUE(WaitUntil(
+      [&] {
+        const std::string log = ReadText(Path("run/learner.log"));
+        const size_t asked = log.find("checkpoint requested (signal)");
+        if (asked == std::string::npos) return false;
+        std::smatch m;
+        static const std::regex re("checkpoint \\S+/ckpt-(\\d+)\\.pb");
+        const std::string after = log.substr(asked);
+        if (!std::regex_search(after, m, re)) return false;
+        v_signal = std::stoll(m[1]);
+        return true;
+      },
+      60s))
+      << ReadText(Path("run/learner.log"));
+  EXPECT_GE(v_signal, v_before);
 
   // The rerun resumes from the run's latest checkpoint and trains on.
   int64_t v_resumed = -1;
-  ASSERT_TRUE(WaitUntil(
+  WaitUntil(
       [&] {
         std::smatch m;
         const std::string log = ReadText(Path("run/learner.log"));
         static const std::regex re("resumed \\S+latest\\.pb at policy version (\\d+)");
-        if (!std::regex_search(log, m, re)) return false;
+        if (!std::regex_search(log, m, re)) return Job("JobState").empty();  // ended: fail now
         v_resumed = std::stoll(m[1]);
-        return LatestVersion() >= v_resumed + 2;
+        return LatestVersion() >= v_resumed + 2 || Job("JobState").empty();
       },
-      120s))
-      << ReadText(out_file) << ReadText(Path("run/learner.log"));
+      120s);
+  ASSERT_TRUE(v_resumed >= 0 && LatestVersion() >= v_resumed + 2)
+      << "resumed at " << v_resumed << ", latest " << LatestVersion() << "\n" << ReadText(out_file) << ReadText(Path("run/learner.log"));
   const std::string llog = ReadText(Path("run/learner.log"));
   EXPECT_THAT(llog, HasSubstr("--auto-resume: no checkpoint in the run dir, starting the run"));
   EXPECT_THAT(llog, HasSubstr("checkpoint requested (signal)"));
   EXPECT_THAT(llog, HasSubstr("--auto-resume: continuing the run"));
   EXPECT_THAT(ReadText(out_file), HasSubstr("(restart 1)"));
-  EXPECT_GE(v_resumed, v_before);  // the signal's checkpoint or the SIGTERM's, never older
+  EXPECT_GE(v_resumed, v_before);
+  EXPECT_GE(v_resumed, v_signal);  // the signal's checkpoint or the SIGTERM's, never older
   // ...which the first run wrote.
   const std::string run1 = llog.substr(0, llog.find("--auto-resume: continuing the run"));
   EXPECT_THAT(run1, HasSubstr(absl::StrFormat("checkpoints/ckpt-%010d.pb", v_resumed))) << v_resumed;

@@ -120,6 +120,30 @@ expect_error "--n" "$EVAL" causal --corr x.csv --out "$T/x" --n
 expect_error "is the run folder itself" "$EVAL" causal --trace "$T/att" --out "$T/att"
 "$EVAL" run --checkpoint "$T/mlp.pb" --episodes 1 --quiet --no-explain --out "$T/mlp_trace" > /dev/null 2>&1
 expect_error "no attention weights" "$EVAL" causal --trace "$T/mlp_trace" --out "$T/x"
+# --lane-change naming a lane change that no episode had: exit 1 with an error on the console
+# naming it (the report is still written, and names it too).
+expect_error "lane-change 3:40: episode 3 has no lane change" \
+  "$EVAL" explain --trace "$T/att" --out "$T/lc" --lane-change 3:40
+[ -s "$T/lc/index.html" ] || fail "explain --lane-change 3:40 did not write its report"
+expect_error "lane-change 9:4: there is no episode 9 (the episodes are 0 to 1)" \
+  "$EVAL" run --checkpoint "$T/att.pb" --episodes 2 --quiet --no-trace --out "$T/lc_run" --lane-change 9:4
+
+# --follow --run-dir: with nobody answering on the learner's port, the run dir's checkpoint files
+# go into the curve (oldest first; latest.pb is the copy of version 7); the run is not complete
+# (7000 of train.total_env_steps' default), so the follower stops at its idle timeout.
+mkdir -p "$T/rundir/checkpoints"
+cp "$T/mlp.pb" "$T/rundir/checkpoints/ckpt-0000000003.pb"
+cp "$T/att.pb" "$T/rundir/checkpoints/ckpt-0000000007.pb"
+cp "$T/att.pb" "$T/rundir/checkpoints/latest.pb"
+mapfile -t FREE < <("$FIX" --free-ports)
+"$EVAL" run --follow "tcp://127.0.0.1:${FREE[0]}" --run-dir "$T/rundir" --timeout-s 0.3 --poll-s 0.1 \
+  --idle-timeout-s 1 --episodes 1 --quiet --out "$T/rundir_curve" > /dev/null 2> "$T/rundir.err" \
+  || fail "--follow --run-dir: $(cat "$T/rundir.err")"
+versions=$(tail -n +2 "$T/rundir_curve/curve.csv" | cut -d, -f1 | tr '\n' ' ')
+[ "$versions" = "3 7 " ] || fail "--follow --run-dir curve versions: '$versions'"
+[ -s "$T/rundir_curve/v7/episodes.csv" ] || fail "--follow --run-dir did not write v7/"
+expect_error_early "--run-dir" "$EVAL" run --checkpoint "$T/att.pb" --run-dir "$T/rundir" --out "$T/x"
+
 set +e
 "$EVAL" run --checkpoint "$T/att.pb" > /dev/null 2>&1
 rc=$?

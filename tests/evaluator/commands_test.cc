@@ -3,11 +3,13 @@
 #include <filesystem>
 #include <sstream>
 
+#include "common/rl/checkpoint.h"
 #include "common/util/csv.h"
 #include "common/util/files.h"
 #include "common/util/proto_io.h"
 #include "evaluator/trace_io.h"
 #include "gtest/gtest.h"
+#include "tests/evaluator/synthetic_trace.h"
 #include "tests/evaluator/test_util.h"
 
 namespace avdrl::evaluator {
@@ -283,6 +285,178 @@ TEST(Commands, LaneChangeRefs) {
   for (const char* bad : {"3", "a:b", "3:0", "-1:4", "1:2:3"}) {
     EXPECT_EQ(ParseLaneChangeRef(bad).status().code(), absl::StatusCode::kInvalidArgument) << bad;
   }
+}
+
+
+// A run dir as the learner leaves it: checkpoints/ckpt-<v>.pb for `versions` (the newest kept)
+// and latest.pb = the newest; the run's target is `total_env_steps` (MakeCheckpoint gives version
+// v 1000 v PPO env steps).
+void WriteRunDir(const std::string& run_dir, const std::vector<int>& versions, int64_t total_env_steps) {
+  rl::CheckpointStore store(run_dir + "/checkpoints", static_cast<int>(versions.size()));
+  for (int v : versions) {
+    proto::Checkpoint c = test::MakeCheckpoint(1, v, v);
+    c.mutable_config()->mutable_train()->set_total_env_steps(total_env_steps);
+    ASSERT_TRUE(store.Save(c, v).ok());
+  }
+}
+
+std::vector<double> CurveVersions(const std::string& dir) {
+  absl::StatusOr<CsvTable> curve = ReadNumericCsv(dir + "/curve.csv", true);
+  EXPECT_TRUE(curve.ok()) << curve.status();
+  std::vector<double> versions;
+  if (curve.ok()) {
+    for (const auto& row : curve->rows) versions.push_back(row[0]);
+  }
+  return versions;
+}
+
+TEST(Commands, ListRunDirCheckpoints) {
+  const std::string dir = test::TempDir("list");
+  absl::StatusOr<RunDirCheckpoints> none = ListRunDirCheckpoints(dir + "/nothing");
+  ASSERT_TRUE(none.ok()) << none.status();
+  EXPECT_TRUE(none->files.empty());
+  EXPECT_FALSE(none->complete);
+  WriteRunDir(dir, {3, 6, 9}, 9000);
+  absl::StatusOr<RunDirCheckpoints> r = ListRunDirCheckpoints(dir);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->files.size(), 3u);
+  EXPECT_EQ(r->files[0].first, 3);
+  EXPECT_EQ(r->files[2].first, 9);
+  EXPECT_NE(r->files[2].second.find("ckpt-0000000009.pb"), std::string::npos) << r->files[2].second;
+  EXPECT_TRUE(r->complete);
+  EXPECT_EQ(r->latest_version, 9);
+  // Only latest.pb (numbered files pruned or never written) still counts; 9000 steps of 10000: not complete.
+  const std::string other = test::TempDir("list_latest");
+  WriteRunDir(other, {9}, 10000);
+  fs::remove(other + "/checkpoints/ckpt-0000000009.pb");
+  r = ListRunDirCheckpoints(other);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->files.size(), 1u);
+  EXPECT_EQ(r->files[0].first, 9);
+  EXPECT_NE(r->files[0].second.find("latest.pb"), std::string::npos);
+  EXPECT_FALSE(r->complete);
+}
+
+// The learner exits when training is done, usually before the follower pulled its last
+// checkpoints: with the run dir, the follower evaluates the files it finds there (every kept
+// version not in the curve, the final one included) and stops, since latest.pb shows the run
+// complete, without waiting for its idle timeout.
+TEST(Commands, FollowEvaluatesTheRunDirsCheckpointsOnceTheLearnerIsGone) {
+  const std::string run_dir = test::TempDir("run");
+  WriteRunDir(run_dir, {2, 4, 6, 8}, 8000);
+  std::atomic<bool> gone{false};
+  test::FakeLearner learner([&](const proto::Envelope& req) -> std::optional<proto::Envelope> {
+    if (gone.load()) return std::nullopt;  // exited: nobody answers
+    proto::Envelope reply;
+    if (req.has_get_status()) {  // mid-run: versions 2 and 4 written so far
+      reply.mutable_status()->add_checkpoint_versions(2);
+      reply.mutable_status()->add_checkpoint_versions(4);
+      reply.mutable_status()->set_last_checkpoint_version(4);
+      return reply;
+    }
+    *reply.mutable_checkpoint()->mutable_checkpoint() = test::MakeCheckpoint(1, 4, 4);
+    reply.mutable_checkpoint()->set_path("ckpt-4.pb");
+    gone = true;  // training ends right after the first pull
+    return reply;
+  });
+  const std::string dir = test::TempDir("curve");
+  FollowCommandOptions f;
+  f.learner = learner.endpoint();
+  f.out_dir = dir;
+  f.run_dir = run_dir;
+  f.timeout = milliseconds(300);
+  f.poll = milliseconds(10);
+  f.idle_timeout = milliseconds(30000);
+  f.eval = FastEval(1);
+  f.eval.write_trace = false;
+  f.eval.explain = false;
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_TRUE(FollowCommand(f, nullptr).ok());
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(20));  // not the idle timeout
+  // Version 4 from the learner; 2 (before it started), 6 and 8 from the files; in version order.
+  EXPECT_EQ(CurveVersions(dir), (std::vector<double>{2, 4, 6, 8}));
+  for (const char* v : {"v2", "v4", "v6", "v8"}) EXPECT_TRUE(fs::exists(fs::path(dir) / v / "episodes.csv")) << v;
+  proto::RunInfo info;
+  ASSERT_TRUE(ReadTextProtoFile(dir + "/v8/run_info.pbtxt", &info).ok());
+  EXPECT_NE(info.checkpoint().path().find("ckpt-0000000008.pb"), std::string::npos) << info.checkpoint().path();
+  // Without the run dir the same follower stops only at its idle timeout, with version 4 alone.
+  const std::string bare = test::TempDir("bare");
+  gone = false;
+  f.out_dir = bare;
+  f.run_dir.clear();
+  f.idle_timeout = milliseconds(1500);
+  ASSERT_TRUE(FollowCommand(f, nullptr).ok());
+  EXPECT_EQ(CurveVersions(bare), (std::vector<double>{4}));
+}
+
+// An unfinished run (a stopped or crashed learner): the files are evaluated, but the follower
+// keeps waiting for the learner until its idle timeout; a restarted follower continues the curve.
+TEST(Commands, FollowWaitsForTheLearnerOfAnUnfinishedRun) {
+  const std::string run_dir = test::TempDir("run");
+  WriteRunDir(run_dir, {1, 2}, 100000);
+  const std::string dir = test::TempDir("curve");
+  FollowCommandOptions f;
+  f.learner = absl::StrCat("tcp://127.0.0.1:", test::FreePort());
+  f.out_dir = dir;
+  f.run_dir = run_dir;
+  f.timeout = milliseconds(100);
+  f.poll = milliseconds(20);
+  f.idle_timeout = milliseconds(600);
+  f.eval = FastEval(1);
+  f.eval.write_trace = false;
+  f.eval.explain = false;
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_TRUE(FollowCommand(f, nullptr).ok());
+  EXPECT_GE(std::chrono::steady_clock::now() - t0, milliseconds(600));
+  EXPECT_EQ(CurveVersions(dir), (std::vector<double>{1, 2}));
+  // The run goes on (versions 3 and 4, now complete) and a new follower adds only those.
+  WriteRunDir(run_dir, {3, 4}, 4000);
+  ASSERT_TRUE(FollowCommand(f, nullptr).ok());
+  EXPECT_EQ(CurveVersions(dir), (std::vector<double>{1, 2, 3, 4}));
+}
+
+// --lane-change EPISODE:STEP naming a lane change that no episode had is an error naming it
+// (after the report is written); the follower only warns.
+TEST(Commands, MissingLaneChangesAreErrors) {
+  const std::string dir = test::TempDir("lc");
+  Trace trace;
+  trace.header = test::MakeHeader(test::kHeads, test::kDt);
+  trace.episodes = test::SyntheticEpisodes();  // changes: ep0 step 30, ep1 steps 10 and 25
+  ASSERT_TRUE(WriteTrace(dir + "/trace.pb", trace).ok());
+  ExplainCommandOptions e;
+  e.trace = dir;
+  e.gnuplot = "avdrl-no-such-gnuplot";
+  e.out_dir = dir + "/ok";
+  e.explain.chosen = {{1, 25}, {0, 30}};
+  EXPECT_TRUE(ExplainCommand(e, nullptr).ok());
+  e.out_dir = dir + "/missing";
+  e.explain.chosen = {{1, 25}, {1, 12}, {2, 5}, {7, 3}};
+  absl::Status st = ExplainCommand(e, nullptr);
+  EXPECT_EQ(st.code(), absl::StatusCode::kNotFound) << st;
+  const std::string m(st.message());
+  EXPECT_NE(m.find("--lane-change 1:12: episode 1 has no lane change at step 12 (its lane changes are at "
+                   "steps 10, 25)"), std::string::npos) << m;
+  EXPECT_NE(m.find("--lane-change 2:5: episode 2 has no lane change"), std::string::npos) << m;
+  EXPECT_NE(m.find("--lane-change 7:3: there is no episode 7 (the episodes are 0 to 2)"), std::string::npos) << m;
+  EXPECT_EQ(m.find("1:25"), std::string::npos) << m;
+  EXPECT_TRUE(fs::exists(e.out_dir + "/index.html"));  // the report is still written
+
+  // run: the same error from a checkpoint's evaluation; a follower's evaluation only warns.
+  const std::string ckpt = WriteCheckpoint(dir, 2, 1);
+  RunCommandOptions o;
+  o.checkpoint = ckpt;
+  o.out_dir = dir + "/run";
+  o.eval = FastEval(2);
+  o.eval.explain_options.chosen = {{1, 999}};
+  st = RunCommand(o, nullptr);
+  EXPECT_EQ(st.code(), absl::StatusCode::kNotFound) << st;
+  EXPECT_NE(st.message().find("--lane-change 1:999: episode 1 has no lane change"), std::string::npos) << st;
+  EXPECT_TRUE(fs::exists(o.out_dir + "/summary.json"));
+  absl::StatusOr<std::shared_ptr<const EvalPolicy>> policy =
+      LoadPolicy(*ParseCheckpointSource(ckpt), nullptr, milliseconds(100));
+  ASSERT_TRUE(policy.ok()) << policy.status();
+  o.eval.missing_lane_changes_are_errors = false;
+  EXPECT_TRUE(EvaluatePolicy(**policy, o.eval, dir + "/warn", nullptr).ok());
 }
 
 }  // namespace

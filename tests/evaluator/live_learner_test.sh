@@ -72,4 +72,32 @@ set -e
 "$EVAL" run --follow "$CONTROL" --timeout-s 5 --poll-s 0.2 --idle-timeout-s 1 --episodes 2 --quiet \
   --out "$T/follow" > /dev/null 2>&1 || fail "--follow"
 [ "$(wc -l < "$T/follow/curve.csv")" -eq 2 ] || fail "curve.csv: $(cat "$T/follow/curve.csv")"
+
+# A learner address without a scheme: HOST:PORT means tcp://HOST:PORT for --checkpoint, --follow
+# and avdrl-learner status --connect.
+PLAIN="127.0.0.1:${PORTS[0]}"
+"$EVAL" run --checkpoint "$PLAIN@0" --timeout-s 5 --episodes 2 --quiet --out "$T/plain_v0" \
+  > /dev/null 2> "$T/plain.err" || fail "--checkpoint $PLAIN@0: $(cat "$T/plain.err")"
+cmp -s "$T/v0/episodes.csv" "$T/plain_v0/episodes.csv" || fail "$PLAIN@0 and $CONTROL@0 differ"
+"$EVAL" run --follow "$PLAIN" --timeout-s 5 --poll-s 0.2 --idle-timeout-s 1 --episodes 2 --quiet \
+  --out "$T/plain_follow" > /dev/null 2> "$T/plain_follow.err" \
+  || fail "--follow $PLAIN: $(cat "$T/plain_follow.err")"
+[ "$(wc -l < "$T/plain_follow/curve.csv")" -eq 2 ] || fail "curve.csv: $(cat "$T/plain_follow/curve.csv")"
+status=$("$LEARNER" status --connect "$PLAIN" --timeout-s 5) || fail "status --connect $PLAIN: $status"
+echo "$status" | grep -qx "version: 0" || fail "status --connect $PLAIN: $status"
+# Addresses that are not tcp endpoints: exit code 1 with a message naming them, never an abort.
+expect_refused() {  # WHAT ARGS...
+  local what=$1 rc=0
+  shift
+  "$@" > /dev/null 2> "$T/refused.err" || rc=$?
+  [ "$rc" -eq 1 ] || fail "$what: exit code $rc, expected 1: $(cat "$T/refused.err")"
+  grep -qF -- "$what" "$T/refused.err" || fail "the error does not name '$what': $(cat "$T/refused.err")"
+}
+for bad in "127.0.0.1" "ipc:///tmp/avdrl-no-learner" "tcp://bad host:5557" "tcp://127.0.0.1:0"; do
+  expect_refused "$bad" "$EVAL" run --follow "$bad" --timeout-s 1 --quiet --out "$T/refused"
+  expect_refused "$bad" "$EVAL" run --checkpoint "$bad" --timeout-s 1 --quiet --out "$T/refused"
+  expect_refused "$bad" "$LEARNER" status --connect "$bad" --timeout-s 1
+done
+expect_refused "tcp://bad host:5557" \
+  "$EVAL" run --checkpoint "tcp://bad host:5557@latest" --timeout-s 1 --quiet --out "$T/refused"
 echo "evaluator_live_learner_test: all checks passed"

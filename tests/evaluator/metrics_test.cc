@@ -92,6 +92,39 @@ TEST(Metrics, SummaryMatchesNaiveMeans) {
   EXPECT_NE(json.find("\"mean_speed_mps\": {\"mean\": 25"), std::string::npos) << json;
 }
 
+TEST(Metrics, TtcRatioIntervalStaysInsideZeroOne) {
+  // Three episodes never below 1 s, one 10% of the time: the t interval would be
+  // 0.025 -+ 3.182446 * 0.025 = [-0.0546, 0.1046]; the logit-scale one (stats_test.cc, by hand) is
+  // [1 / (1 + 39 e^(t / 0.975)), 1 / (1 + 39 e^(-t / 0.975))] = [0.000979, 0.4014].
+  std::vector<EpisodeMetrics> eps(4);
+  eps[3].ttc_below_1s_ratio = 0.1;
+  const Summary s = Summarise(eps, 30);
+  const MeanCi& r = s.metric[static_cast<int>(Metric::kTtcBelow1s)];
+  EXPECT_DOUBLE_EQ(r.mean, 0.025);
+  EXPECT_NEAR(r.lo, 0.0009793818012111956, 1e-12);
+  EXPECT_NEAR(r.hi, 0.40142907531747285, 1e-9);
+  EXPECT_GE(r.lo, 0.0);
+  EXPECT_LE(r.hi, 1.0);
+  // Every rate and ratio of the summary stays inside [0, 1]; the other means keep the t interval.
+  for (int k = 0; k < kNumMetrics; ++k) {
+    const Metric m = static_cast<Metric>(k);
+    if (!IsRate(m) && !IsRatio(m)) continue;
+    EXPECT_GE(s.metric[k].lo, 0.0) << MetricName(m);
+    EXPECT_LE(s.metric[k].hi, 1.0) << MetricName(m);
+  }
+  EXPECT_TRUE(IsRatio(Metric::kTtcBelow1s));
+  EXPECT_FALSE(IsRatio(Metric::kMeanSpeed));
+  const std::string json = SummaryJson(s, proto::RunInfo());
+  EXPECT_NE(json.find("\"ttc_below_1s_ratio\": {\"mean\": 0.025, \"sd\": 0.05"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"interval\": \"logit_t\""), std::string::npos) << json;
+  EXPECT_NE(json.find("\"mean_speed_mps\": {\"mean\": 0, \"sd\": 0, \"ci_low\": 0, \"ci_high\": 0, "
+                      "\"n\": 4, \"interval\": \"t\"}"),
+            std::string::npos)
+      << json;
+  EXPECT_NE(json.find("\"crash_rate\": {\"mean\": 0, \"sd\": 0, \"ci_low\": 0, "), std::string::npos) << json;
+  EXPECT_NE(SummaryTable(s, "m").find("t on the logit scale for the TTC ratio"), std::string::npos);
+}
+
 TEST(Metrics, EpisodesCsvRoundTrip) {
   std::vector<EpisodeMetrics> eps;
   eps.push_back(ComputeEpisodeMetrics(KnownEpisode(), 3, 2));

@@ -60,6 +60,71 @@ TEST(MeanCi, DegenerateSamples) {
   EXPECT_EQ(constant.hi, 2.0);
 }
 
+TEST(RatioMeanCi, StaysInsideZeroOneWhereTheTIntervalGoesBelowZero) {
+  // Per-episode ratios: three episodes at 0, one at 0.1. By hand: mean m = 0.025, sd = 0.05 (the
+  // deviations -0.025 x 3 and 0.075: (3 * 0.000625 + 0.005625) / 3 = 0.0025), se = sd / 2 = 0.025.
+  const std::vector<double> x = {0.0, 0.0, 0.0, 0.1};
+  const double t3 = 3.182446305284263;  // t_{0.975, 3} (tables)
+  // The plain t interval: 0.025 -+ t3 * 0.025 = [-0.0546, 0.1046], below 0.
+  const MeanCi t = MeanConfidenceInterval(x);
+  EXPECT_NEAR(t.lo, 0.025 - t3 * 0.025, 1e-9);
+  EXPECT_LT(t.lo, 0.0);
+  // On the logit scale: logit(0.025) = log(1 / 39); se = 0.025 / (0.025 * 0.975) = 1 / 0.975;
+  // half width t3 / 0.975 = 3.264047492599244; back: 1 / (1 + 39 e^(+-half)).
+  const MeanCi r = RatioMeanConfidenceInterval(x);
+  EXPECT_EQ(r.n, 4);
+  EXPECT_DOUBLE_EQ(r.mean, 0.025);
+  EXPECT_NEAR(r.sd, 0.05, 1e-15);
+  EXPECT_NEAR(r.lo, 1 / (1 + 39 * std::exp(t3 / 0.975)), 1e-12);
+  EXPECT_NEAR(r.hi, 1 / (1 + 39 * std::exp(-t3 / 0.975)), 1e-12);
+  EXPECT_NEAR(r.lo, 0.0009793818012111956, 1e-12);
+  EXPECT_NEAR(r.hi, 0.40142907531747285, 1e-9);
+  EXPECT_GT(r.lo, 0.0);
+  EXPECT_LT(r.hi, 1.0);
+
+  // Near 1 the same holds from above (mirror image: 1 - x).
+  const MeanCi high = RatioMeanConfidenceInterval(std::vector<double>{1.0, 1.0, 1.0, 0.9});
+  EXPECT_NEAR(high.lo, 1 - r.hi, 1e-12);
+  EXPECT_NEAR(high.hi, 1 - r.lo, 1e-12);
+  EXPECT_LT(high.hi, 1.0);
+  EXPECT_GT(MeanConfidenceInterval(std::vector<double>{1.0, 1.0, 1.0, 0.9}).hi, 1.0);
+}
+
+TEST(RatioMeanCi, FiveEpisodesByHand) {
+  // 0.2, 0.5, 0.05, 0, 0: m = 0.15, sd = sqrt(0.18 / 4) = 0.21213203435596423, t_{0.975, 4} =
+  // 2.7764451051977987. The t interval starts at -0.1134; the logit one at 0.02187.
+  const std::vector<double> x = {0.2, 0.5, 0.05, 0.0, 0.0};
+  const double t4 = 2.7764451051977987, m = 0.15, sd = std::sqrt(0.18 / 4);
+  const double half = t4 * sd / std::sqrt(5.0) / (m * (1 - m));
+  const MeanCi r = RatioMeanConfidenceInterval(x);
+  EXPECT_NEAR(r.sd, sd, 1e-15);
+  EXPECT_NEAR(r.lo, 1 / (1 + std::exp(-(std::log(m / (1 - m)) - half))), 1e-12);
+  EXPECT_NEAR(r.hi, 1 / (1 + std::exp(-(std::log(m / (1 - m)) + half))), 1e-12);
+  EXPECT_NEAR(r.lo, 0.021871479221517644, 1e-9);
+  EXPECT_NEAR(r.hi, 0.5820648262462614, 1e-9);
+  EXPECT_LT(MeanConfidenceInterval(x).lo, 0.0);
+}
+
+TEST(RatioMeanCi, DegenerateSamples) {
+  const MeanCi empty = RatioMeanConfidenceInterval({});
+  EXPECT_EQ(empty.n, 0);
+  EXPECT_TRUE(std::isnan(empty.mean));
+  const MeanCi one = RatioMeanConfidenceInterval(std::vector<double>{0.3});
+  EXPECT_EQ(one.mean, 0.3);
+  EXPECT_TRUE(std::isnan(one.lo));
+  EXPECT_TRUE(std::isnan(one.hi));
+  const MeanCi zeros = RatioMeanConfidenceInterval(std::vector<double>{0.0, 0.0, 0.0});
+  EXPECT_EQ(zeros.mean, 0.0);
+  EXPECT_EQ(zeros.lo, 0.0);
+  EXPECT_EQ(zeros.hi, 0.0);
+  const MeanCi ones = RatioMeanConfidenceInterval(std::vector<double>{1.0, 1.0});
+  EXPECT_EQ(ones.lo, 1.0);
+  EXPECT_EQ(ones.hi, 1.0);
+  const MeanCi constant = RatioMeanConfidenceInterval(std::vector<double>{0.25, 0.25, 0.25});
+  EXPECT_EQ(constant.lo, 0.25);
+  EXPECT_EQ(constant.hi, 0.25);
+}
+
 TEST(Wilson, KnownIntervals) {
   // 0 of 100: [0, 0.0370] (Wilson, z = 1.96); 50 of 100: [0.4038, 0.5962].
   const MeanCi zero = WilsonInterval(0, 100);

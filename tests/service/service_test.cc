@@ -3,17 +3,21 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_replace.h"
 #include "common/rl/checkpoint.h"
 #include "common/rl/config.h"
+#include "common/rl/run_start.h"
 #include "common/rl/trainer.h"
 #include "common/service/control_client.h"
 #include "common/service/endpoint.h"
 #include "common/service/messages.h"
 #include "common/util/csv.h"
 #include "gmock/gmock.h"
+#include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
 #include "learner/status_client.h"
 #include "process.h"
@@ -102,6 +106,92 @@ class ServiceTest : public ::testing::Test {
   int ports_[3];
   zmq::context_t ctx_;
 };
+
+// Address parsing (common/service/endpoint.h): every address a user types reaches zmq's connect
+// only after these checks, so that no flag value can make zmq throw.
+TEST(Endpoint, ParseEndpointNeedsTcpAndAHostZmqCanParse) {
+  absl::StatusOr<service::Endpoint> e = service::ParseEndpoint("tcp://127.0.0.1:5557");
+  ASSERT_TRUE(e.ok()) << e.status();
+  EXPECT_EQ(e->host, "127.0.0.1");
+  EXPECT_EQ(e->port, 5557);
+  EXPECT_TRUE(service::ParseEndpoint("tcp://*:*", /*allow_wildcard_port=*/true).ok());
+  EXPECT_TRUE(service::ParseEndpoint("tcp://[::1]:5557").ok());
+  EXPECT_TRUE(service::ParseEndpoint("tcp://avdrl-learner-0.avdrl-learner:5557").ok());
+  for (const char* bad : {"127.0.0.1:5557", "tcp://bad host:5557", "tcp://a/b:5557", "tcp://:5557",
+                          "tcp://127.0.0.1:", "tcp://127.0.0.1:+5557", "tcp://127.0.0.1:65536",
+                          "tcp://[::1:5557", "tcp://-x:5557"}) {
+    absl::StatusOr<service::Endpoint> r = service::ParseEndpoint(bad);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_THAT(std::string(r.status().message()), ::testing::HasSubstr(absl::StrCat("'", bad, "'")));
+  }
+}
+
+TEST(Endpoint, ConnectAddressesWithoutSchemeAreTcp) {
+  for (const auto& [text, want] : std::vector<std::pair<std::string, std::string>>{
+           {"127.0.0.1:5557", "tcp://127.0.0.1:5557"},
+           {"tcp://127.0.0.1:5557", "tcp://127.0.0.1:5557"},
+           {"localhost:1", "tcp://localhost:1"},
+           {"[::1]:65535", "tcp://[::1]:65535"},
+           {"node-7.cluster:5557", "tcp://node-7.cluster:5557"}}) {
+    absl::StatusOr<service::Endpoint> e = service::ParseConnectEndpoint(text);
+    ASSERT_TRUE(e.ok()) << text << ": " << e.status();
+    EXPECT_EQ(e->ToString(), want);
+  }
+  const std::vector<std::pair<std::string, std::string>> refused = {
+      {"127.0.0.1", "missing host or port"},
+      {":5557", "missing host or port"},
+      {"127.0.0.1:0", "not in 1..65535"},
+      {"localhost:port", "not in 1..65535"},
+      {"*:5557", "'*' is for binding"},
+      {"127.0.0.1:*", "a port number is needed"},
+      {"ipc:///tmp/learner", "only tcp:// is supported"},
+      {"http://127.0.0.1:5557", "only tcp:// is supported"},
+      {"tcp://bad host:5557", "is not a name, an IPv4 address"},
+      {"127.0.0.1:5557@latest", "not in 1..65535"},
+      {"", "missing host or port"}};
+  for (const auto& [text, why] : refused) {
+    absl::StatusOr<service::Endpoint> e = service::ParseConnectEndpoint(text);
+    EXPECT_EQ(e.status().code(), absl::StatusCode::kInvalidArgument) << "'" << text << "'";
+    EXPECT_THAT(std::string(e.status().message()), ::testing::HasSubstr(absl::StrCat("'", text, "'")));
+    EXPECT_THAT(std::string(e.status().message()), ::testing::HasSubstr(why)) << text;
+  }
+  EXPECT_TRUE(service::HasScheme("tcp://x:1"));
+  EXPECT_TRUE(service::HasScheme("ipc:///tmp/x"));
+  EXPECT_FALSE(service::HasScheme("127.0.0.1:5557"));
+  EXPECT_FALSE(service::HasScheme("runs/a://b"));
+  EXPECT_FALSE(service::HasScheme("://x"));
+}
+
+TEST(Endpoint, WithTcpSchemeOnlyAddsTheSchemeToHostPort) {
+  EXPECT_EQ(service::WithTcpScheme("127.0.0.1:5557"), "tcp://127.0.0.1:5557");
+  EXPECT_EQ(service::WithTcpScheme("tcp://127.0.0.1:5557"), "tcp://127.0.0.1:5557");
+  EXPECT_EQ(service::WithTcpScheme("127.0.0.1:5557@latest"), "127.0.0.1:5557@latest");
+  EXPECT_EQ(service::WithTcpScheme("127.0.0.1:5557@latest", true), "tcp://127.0.0.1:5557@latest");
+  EXPECT_EQ(service::WithTcpScheme("host:5557@12", true), "tcp://host:5557@12");
+  // Paths and anything else stay as they are, for the caller's own checks.
+  for (const char* same : {"runs/a/checkpoints/latest.pb", "ckpt.pb", "127.0.0.1", "ipc:///x",
+                           "tcp://bad host:1", "a b:5557", "runs/x:12"}) {
+    EXPECT_EQ(service::WithTcpScheme(same, true), same);
+  }
+}
+
+TEST(Endpoint, ControlClientNeverThrowsOnABadAddress) {
+  zmq::context_t ctx;
+  // Valid: normalised (no scheme means tcp://), and a request to nobody times out.
+  service::ControlClient plain(&ctx, absl::StrCat("127.0.0.1:", FreePort()));
+  EXPECT_THAT(plain.endpoint(), ::testing::StartsWith("tcp://127.0.0.1:"));
+  proto::Envelope req;
+  req.mutable_get_status();
+  EXPECT_EQ(plain.Request(req, 200ms).status().code(), absl::StatusCode::kUnavailable);
+  // Invalid: constructing does not throw (zmq's connect would: EINVAL), every request says why.
+  for (const char* bad : {"127.0.0.1", "ipc:///tmp/x", "tcp://bad host:1", "", "tcp://*:1"}) {
+    std::unique_ptr<service::ControlClient> client;
+    ASSERT_NO_THROW(client = std::make_unique<service::ControlClient>(&ctx, bad)) << bad;
+    absl::StatusOr<proto::Envelope> r = client->Request(req, 200ms);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << bad << ": " << r.status();
+    EXPECT_EQ(client->Request(req, 200ms).status().code(), absl::StatusCode::kInvalidArgument);
+  }
+}
 
 TEST_F(ServiceTest, SynchronousRunIsReproducibleAndEqualsAvdrlTrain) {
   const std::string config =
@@ -419,6 +509,120 @@ TEST_F(ServiceTest, ChunksOlderThanTheLagBoundAreDroppedAndCounted) {
   ASSERT_FALSE(m->rows.empty());
   for (const auto& row : m->rows) EXPECT_LE(row[lag_max], 1);
   EXPECT_GT(m->rows.back()[stale], 0);
+}
+
+TEST_F(ServiceTest, AddressesWithoutSchemeAreTakenAsTcpAndBadOnesRefusedWithoutAborting) {
+  const std::string config =
+      WriteConfig("c", "seed: 6 num_envs: 4 steps_per_env: 32 total_env_steps: 100000000");
+  Process learner = Learner(config, "run");
+  const std::string plain = absl::StrCat("127.0.0.1:", ports_[2]);  // no tcp://
+  // The actor takes HOST:PORT as tcp://HOST:PORT: training runs.
+  Process actor({Bin("avdrl-actor"), "--learner", plain, "--envs", "4"}, absl::StrCat(dir_, "/actor.log"));
+  ASSERT_TRUE(WaitUntil([&] { auto s = Status(); return s && s->version() >= 2; }, 60s))
+      << learner.Log() << actor.Log();
+  // So does `avdrl-learner status --connect` (it used to abort on an uncaught zmq::error_t).
+  Process status({Bin("avdrl-learner"), "status", "--connect", plain}, absl::StrCat(dir_, "/status.log"));
+  ASSERT_EQ(status.Wait(20s), 0) << status.Log();
+  EXPECT_THAT(status.Log(), ::testing::HasSubstr("phase: ppo"));
+  EXPECT_THAT(status.Log(), ::testing::HasSubstr("actors alive: 1"));
+  // The library call as well (service::ControlClient reads the address).
+  absl::StatusOr<proto::Status> direct = learner::FetchStatus(&ctx_, plain, 5s);
+  ASSERT_TRUE(direct.ok()) << direct.status();
+  EXPECT_GE(direct->version(), 2);
+  // Anything that is not a tcp endpoint is refused with exit code 1 and a message, never an abort.
+  const std::vector<std::string> bad = {"127.0.0.1",       "ipc:///tmp/avdrl-learner", "127.0.0.1:99999",
+                                        "tcp://bad host:5557", "*:5557",                  "localhost:port",
+                                        "http://127.0.0.1:5557", ":5557",                 "tcp://127.0.0.1:*"};
+  int k = 0;
+  for (const std::string& address : bad) {
+    Process s({Bin("avdrl-learner"), "status", "--connect", address, "--timeout-s", "1"},
+              absl::StrCat(dir_, "/bad_status", k, ".log"));
+    EXPECT_EQ(s.Wait(20s), 1) << address << ": " << s.Log();
+    EXPECT_THAT(s.Log(), ::testing::HasSubstr("avdrl-learner: error: --connect: '" + address + "'"))
+        << s.Log();
+    Process a({Bin("avdrl-actor"), "--learner", address, "--give-up-after-s", "1"},
+              absl::StrCat(dir_, "/bad_actor", k, ".log"));
+    EXPECT_EQ(a.Wait(20s), 1) << address << ": " << a.Log();
+    EXPECT_THAT(a.Log(), ::testing::HasSubstr("--learner: '" + address + "'")) << a.Log();
+    absl::StatusOr<proto::Status> lib = learner::FetchStatus(&ctx_, address, 500ms);
+    EXPECT_EQ(lib.status().code(), absl::StatusCode::kInvalidArgument) << address << ": " << lib.status();
+    ++k;
+  }
+  learner.Signal(SIGTERM);
+  EXPECT_EQ(learner.Wait(15s), 0) << learner.Log();
+  actor.Signal(SIGTERM);
+  actor.Wait(10s);
+}
+
+TEST_F(ServiceTest, ProgressLineHasLossesAndStatusTheTrainingReturn) {
+  const std::string config =
+      WriteConfig("c", "seed: 7 num_envs: 4 steps_per_env: 32 total_env_steps: 100000000");
+  Process learner = Learner(config, "run");
+  Process actor = Actor(4, "actor");
+  // Episodes last at most 200 steps: after a few updates some have finished.
+  std::optional<proto::Status> st;
+  ASSERT_TRUE(WaitUntil(
+      [&] {
+        st = Status();
+        return st && st->has_ep_return_mean100() && st->has_crash_rate100() && st->episodes() > 0;
+      },
+      60s))
+      << learner.Log() << actor.Log();
+  EXPECT_GE(st->crash_rate100(), 0.0);
+  EXPECT_LE(st->crash_rate100(), 1.0);
+  const std::string text = learner::FormatStatus(*st);
+  EXPECT_THAT(text, ::testing::HasSubstr(absl::StrFormat(
+                        "training return (last 100 episodes): %.2f, crash rate %.2f, episodes %d\n",
+                        st->ep_return_mean100(), st->crash_rate100(), st->episodes())));
+  const std::string json = learner::StatusToJson(*st);
+  EXPECT_THAT(json, ::testing::HasSubstr("\"ep_return_mean100\": "));
+  EXPECT_THAT(json, ::testing::HasSubstr("\"crash_rate100\": "));
+  // Before any episode: "-" in the text, nothing in the JSON.
+  proto::Status empty;
+  EXPECT_THAT(learner::FormatStatus(empty),
+              ::testing::HasSubstr("training return (last 100 episodes): -, crash rate -, episodes 0\n"));
+  EXPECT_THAT(learner::StatusToJson(empty), ::testing::HasSubstr("\"ep_return_mean100\": null,"));
+  EXPECT_THAT(learner::StatusToJson(empty), ::testing::HasSubstr("\"crash_rate100\": null,"));
+  // A return of exactly 0 is a number, and the JSON reads back as the same status.
+  proto::Status zero = *st;
+  zero.set_ep_return_mean100(0);
+  EXPECT_THAT(learner::StatusToJson(zero), ::testing::HasSubstr("\"ep_return_mean100\": 0,"));
+  for (const proto::Status& original : {empty, zero, *st}) {
+    proto::Status back;
+    ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(learner::StatusToJson(original), &back).ok());
+    EXPECT_EQ(back.has_ep_return_mean100(), original.has_ep_return_mean100());
+    EXPECT_EQ(back.has_crash_rate100(), original.has_crash_rate100());
+    EXPECT_EQ(back.ep_return_mean100(), original.ep_return_mean100());
+  }
+  // The CLI prints them too.
+  Process cli({Bin("avdrl-learner"), "status", "--connect", Control(), "--json"},
+              absl::StrCat(dir_, "/status.log"));
+  ASSERT_EQ(cli.Wait(20s), 0) << cli.Log();
+  EXPECT_THAT(cli.Log(), ::testing::HasSubstr("\"ep_return_mean100\": "));
+
+  // The progress line: PPO's losses, KL and entropy in avdrl-train's format.
+  const std::regex line(
+      "\\[ppo\\] v\\d+ \\| steps \\d+/\\d+ \\([0-9.]+%\\) \\| \\d+ steps/s \\| ETA [^|]+ \\| "
+      "return100 -?[0-9.]+ crash [0-9.]+ \\| pg -?\\d+\\.\\d{4} vf \\d+\\.\\d{4} ent -?\\d+\\.\\d{3} "
+      "kl -?\\d+\\.\\d{4} clip \\d\\.\\d{3} ev -?\\d+\\.\\d{3} \\| lag \\S+ \\| actors 1");
+  ASSERT_TRUE(WaitUntil([&] { return std::regex_search(learner.Log(), line); }, 30s)) << learner.Log();
+  learner.Signal(SIGTERM);
+  EXPECT_EQ(learner.Wait(15s), 0) << learner.Log();
+  actor.Signal(SIGTERM);
+  actor.Wait(10s);
+  // The status's return and crash rate are the metrics.csv row of its version (read once the
+  // learner has stopped writing it).
+  absl::StatusOr<CsvTable> m = ReadNumericCsv(absl::StrCat(dir_, "/run/metrics.csv"), true);
+  ASSERT_TRUE(m.ok()) << m.status();
+  const int version = m->Column("policy_version"), ret = m->Column("ep_return_mean100"),
+            crash = m->Column("crash_rate100");
+  const std::vector<double>* row = nullptr;
+  for (const auto& r : m->rows) {
+    if (r[version] == static_cast<double>(st->version())) row = &r;
+  }
+  ASSERT_NE(row, nullptr) << "no metrics row of version " << st->version();
+  EXPECT_EQ(rl::FormatMetricValue(st->ep_return_mean100()), rl::FormatMetricValue((*row)[ret]));
+  EXPECT_EQ(rl::FormatMetricValue(st->crash_rate100()), rl::FormatMetricValue((*row)[crash]));
 }
 
 TEST_F(ServiceTest, RefusesToBindBeyondLoopbackWithoutKeysOrInsecure) {

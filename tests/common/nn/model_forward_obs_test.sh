@@ -17,7 +17,12 @@ ttc=$(head -1 "$T/obs.csv" | tr ',' '\n' | grep -n '^ttc_s$' | cut -d: -f1)
 cut -d, -f"$ttc" "$T/obs.csv" | grep -qx inf || fail "the scene has no step with ttc_s = inf: pick another"
 "$MODEL" forward "$T/m.pb" --obs "$T/obs.csv" --out "$T/out.csv" || fail "forward refused replay output"
 [ "$(wc -l < "$T/out.csv")" -eq "$(wc -l < "$T/obs.csv")" ] || fail "forward: one output row per observation row"
-head -1 "$T/out.csv" | grep -q "attn_h1_ego" || fail "forward: no attention columns"
+header=$(head -1 "$T/out.csv")
+echo "$header" | grep -q "attn_h1_ego" || fail "forward: no attention columns"
+# Heads are numbered 1..H (as in the paper, trace.csv and causal --head): h1 and h2 for 2 heads.
+attn=$(echo "$header" | tr ',' '\n' | sed -n 's/^\(attn_h[0-9]*\)_.*/\1/p' | sort -u | tr '\n' ' ')
+[ "$attn" = "attn_h1 attn_h2 " ] || fail "forward: attention heads are '$attn', expected 'attn_h1 attn_h2 '"
+echo "$header" | tr ',' '\n' | grep -c '^attn_h' | grep -qx 14 || fail "forward: not 2 x 7 attention columns: $header"
 # o3 is the ego's vx: make it inf in the first data row.
 o3=$(head -1 "$T/obs.csv" | tr ',' '\n' | grep -n '^o3$' | cut -d: -f1)
 awk -F, -v OFS=, -v c="$o3" 'NR == 2 { $c = "inf" } { print }' "$T/obs.csv" > "$T/bad.csv"

@@ -128,15 +128,81 @@ MODELS = {
 }
 
 
+def compare(name, ckpt, work, rng, args, require_biases=True):
+    """Runs avdrl-model on random observations of `ckpt` and compares with this file's forward.
+    Returns the number of mismatches; prints the largest relative and absolute differences."""
+    failures = 0
+    model_json = os.path.join(work, "model.json")
+    subprocess.run([args.avdrl_model, "export", ckpt, "--out", model_json], check=True)
+    observations = random_observations(rng, OBS_ROWS)
+    obs_csv = os.path.join(work, "obs.csv")
+    with open(obs_csv, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step"] + ["o%d" % k for k in range(ROWS * COLS)] + ["reward"])
+        for b, obs in enumerate(observations):
+            w.writerow([b] + [repr(x) for x in obs] + [0])
+    out_csv = os.path.join(work, "out.csv")
+    subprocess.run([args.avdrl_model, "forward", ckpt, "--obs", obs_csv, "--out", out_csv],
+                   check=True)
+    m = Model(model_json)
+    with open(out_csv) as f:
+        rows = list(csv.DictReader(f))
+    worst = 0.0
+    worst_abs = 0.0
+    biases = sum(abs(x) for t in m.spec["tensors"] if t["role"] == "ROLE_BIAS"
+                 for x in m.tensors[t["name"]])
+    for b, obs in enumerate(observations):
+        mean, log_std, value, attention = m.forward(obs)
+        expected = {"mean_throttle": mean[0], "mean_steering": mean[1],
+                    "log_std_throttle": log_std[0], "log_std_steering": log_std[1],
+                    "value": value}
+        for h in range(len(attention) // ROWS):
+            for j in range(ROWS):
+                # Heads are numbered 1..H in the columns (as in the paper and trace.csv).
+                expected["attn_h%d_%s" % (h + 1, SLOTS[j])] = attention[h * ROWS + j]
+        if set(expected) | {"row", "step"} != set(rows[b]):
+            print("%s: columns differ: %s" % (name, sorted(set(rows[b]) ^ set(expected))))
+            failures += 1
+            break
+        for column, ref in expected.items():
+            got = float(rows[b][column])
+            err = abs(got - ref) / (1 + abs(ref))
+            worst = max(worst, err)
+            worst_abs = max(worst_abs, abs(got - ref))
+            if err > TOLERANCE:
+                print("%s: row %d %s: avdrl %.9g, reference %.9g" % (name, b, column, got, ref))
+                failures += 1
+    print("%s: %d rows, %d outputs each, largest relative difference %.2e, absolute %.2e (bias mass %.3g)"
+          % (name, len(observations), len(expected), worst, worst_abs, biases))
+    if require_biases and biases == 0:
+        print("%s: the trained checkpoint has zero biases" % name)
+        failures += 1
+    return failures
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--avdrl-train", required=True)
+    ap.add_argument("--avdrl-train")
     ap.add_argument("--avdrl-model", required=True)
     ap.add_argument("--source-dir", required=True)
     ap.add_argument("--work-dir", required=True)
+    ap.add_argument("--checkpoints", nargs="*", default=[],
+                    help="compare on these checkpoint files instead of training fresh ones")
     args = ap.parse_args()
     shutil.rmtree(args.work_dir, ignore_errors=True)
     os.makedirs(args.work_dir)
+    if args.checkpoints:
+        rng = random.Random(7)
+        failures = 0
+        for ckpt in args.checkpoints:
+            name = os.path.basename(ckpt)
+            work = os.path.join(args.work_dir, name)
+            os.makedirs(work)
+            failures += compare(name, ckpt, work, rng, args)
+        print("FAILED: %d mismatches" % failures if failures else "OK")
+        return 1 if failures else 0
+    if not args.avdrl_train:
+        ap.error("--avdrl-train is needed unless --checkpoints is given")
     with open(os.path.join(args.source_dir, "deploy/configs/paper_sim.pbtxt")) as f:
         sim = f.read()
     rng = random.Random(7)
@@ -153,48 +219,7 @@ def main():
         subprocess.run([args.avdrl_train, "--config", config, "--run-dir", run], check=True,
                        stdout=subprocess.DEVNULL)
         ckpt = os.path.join(run, "checkpoints", "latest.pb")
-        model_json = os.path.join(work, "model.json")
-        subprocess.run([args.avdrl_model, "export", ckpt, "--out", model_json], check=True)
-        observations = random_observations(rng, OBS_ROWS)
-        obs_csv = os.path.join(work, "obs.csv")
-        with open(obs_csv, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["step"] + ["o%d" % k for k in range(ROWS * COLS)] + ["reward"])
-            for b, obs in enumerate(observations):
-                w.writerow([b] + [repr(x) for x in obs] + [0])
-        out_csv = os.path.join(work, "out.csv")
-        subprocess.run([args.avdrl_model, "forward", ckpt, "--obs", obs_csv, "--out", out_csv],
-                       check=True)
-        m = Model(model_json)
-        with open(out_csv) as f:
-            rows = list(csv.DictReader(f))
-        worst = 0.0
-        biases = sum(abs(x) for t in m.spec["tensors"] if t["role"] == "ROLE_BIAS"
-                     for x in m.tensors[t["name"]])
-        for b, obs in enumerate(observations):
-            mean, log_std, value, attention = m.forward(obs)
-            expected = {"mean_throttle": mean[0], "mean_steering": mean[1],
-                        "log_std_throttle": log_std[0], "log_std_steering": log_std[1],
-                        "value": value}
-            for h in range(len(attention) // ROWS):
-                for j in range(ROWS):
-                    expected["attn_h%d_%s" % (h, SLOTS[j])] = attention[h * ROWS + j]
-            if set(expected) | {"row", "step"} != set(rows[b]):
-                print("%s: columns differ: %s" % (name, sorted(set(rows[b]) ^ set(expected))))
-                failures += 1
-                break
-            for column, ref in expected.items():
-                got = float(rows[b][column])
-                err = abs(got - ref) / (1 + abs(ref))
-                worst = max(worst, err)
-                if err > TOLERANCE:
-                    print("%s: row %d %s: avdrl %.9g, reference %.9g" % (name, b, column, got, ref))
-                    failures += 1
-        print("%s: %d rows, %d outputs each, largest relative difference %.2e (bias mass %.3g)"
-              % (name, len(observations), len(expected), worst, biases))
-        if biases == 0:
-            print("%s: the trained checkpoint has zero biases" % name)
-            failures += 1
+        failures += compare(name, ckpt, work, rng, args)
     if failures:
         print("FAILED: %d mismatches" % failures)
         return 1
