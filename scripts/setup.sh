@@ -7,6 +7,7 @@
 # Environment: BUILD_DIR (default build), CMAKE_ARGS (extra configure flags), JOBS (default nproc).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+setup_start=$(date +%s)
 
 PACKAGES=(
   build-essential cmake pkg-config git ca-certificates
@@ -39,4 +40,4 @@ JOBS=${JOBS:-$(nproc)}
 # shellcheck disable=SC2086
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release ${CMAKE_ARGS:-}
 cmake --build "$BUILD_DIR" -j "$JOBS" --target avdrl_binaries
-echo "setup: built the binaries into $BUILD_DIR/bin"
+echo "setup: built the binaries into $BUILD_DIR/bin in $(( $(date +%s) - setup_start )) s"
