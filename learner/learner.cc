@@ -756,6 +756,14 @@ absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
   auto bad = [](const std::string& field, const std::string& why) {
     return absl::InvalidArgumentError(absl::StrCat(field, " is invalid: ", why));
   };
+  // lo <= v <= hi (NaN and infinities fail): a value outside is an error naming the field, never an
+  // overflow further on (a buffer size in bytes, a timeout in ms).
+  auto range = [&](const std::string& field, double v, double lo, double hi) -> absl::Status {
+    if (v >= lo && v <= hi) return absl::OkStatus();
+    return bad(field, absl::StrFormat("must be in [%.10g, %.10g], got %.10g", lo, hi, v));
+  };
+  constexpr double kMaxBufferKb = 1 << 20;  // 1 GiB; the kernel caps it lower anyway
+  constexpr double kMaxSeconds = 86400;
   if (l.max_policy_lag() < 0) return bad("learner.max_policy_lag", "must be >= 0");
   if (l.chunk_steps() < 1) return bad("learner.chunk_steps", "must be >= 1");
   if (t.steps_per_env() % l.chunk_steps() != 0) {
@@ -766,15 +774,20 @@ absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
     return bad("learner.min_envs", absl::StrCat(l.min_envs(), " must be in [0, train.num_envs = ",
                                                 t.num_envs(), "]"));
   }
-  if (!(l.heartbeat_interval_s() > 0)) return bad("learner.heartbeat_interval_s", "must be > 0");
-  if (l.heartbeat_liveness() < 1) return bad("learner.heartbeat_liveness", "must be >= 1");
-  if (l.max_message_mb() < 1) return bad("learner.max_message_mb", "must be >= 1");
-  if (l.receive_hwm() < 1) return bad("learner.receive_hwm", "must be >= 1");
-  if (l.receive_buffer_kb() < 4) return bad("learner.receive_buffer_kb", "must be >= 4");
-  if (l.chunk_queue() < 1) return bad("learner.chunk_queue", "must be >= 1");
-  if (!(l.linger_s() >= 0)) return bad("learner.linger_s", "must be >= 0");
-  if (!(l.progress_interval_s() > 0)) return bad("learner.progress_interval_s", "must be > 0");
-  if (!(l.health_stall_s() > 0)) return bad("learner.health_stall_s", "must be > 0");
+  for (const absl::Status& s :
+       {range("learner.max_policy_lag", l.max_policy_lag(), 0, 1000000),
+        range("learner.chunk_steps", l.chunk_steps(), 1, 1 << 20),
+        range("learner.heartbeat_interval_s", l.heartbeat_interval_s(), 0.01, 3600),
+        range("learner.heartbeat_liveness", l.heartbeat_liveness(), 1, 1000),
+        range("learner.max_message_mb", l.max_message_mb(), 1, 4096),
+        range("learner.receive_hwm", l.receive_hwm(), 1, 1000000),
+        range("learner.receive_buffer_kb", l.receive_buffer_kb(), 4, kMaxBufferKb),
+        range("learner.chunk_queue", l.chunk_queue(), 1, 100000),
+        range("learner.linger_s", l.linger_s(), 0, 3600),
+        range("learner.progress_interval_s", l.progress_interval_s(), 0.1, kMaxSeconds),
+        range("learner.health_stall_s", l.health_stall_s(), 1, kMaxSeconds)}) {
+    if (!s.ok()) return s;
+  }
   if (!l.control_local_bind().empty()) {
     absl::StatusOr<service::Endpoint> ep = service::ParseEndpoint(l.control_local_bind(), true);
     if (!ep.ok()) return bad("learner.control_local_bind", std::string(ep.status().message()));
@@ -784,10 +797,13 @@ absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
     }
   }
   const proto::ActorConfig& a = config.actor();
-  if (a.send_hwm() < 1) return bad("actor.send_hwm", "must be >= 1");
-  if (a.send_buffer_kb() < 4) return bad("actor.send_buffer_kb", "must be >= 4");
-  if (!(a.request_timeout_s() > 0)) return bad("actor.request_timeout_s", "must be > 0");
-  if (!(a.reconnect_max_s() > 0)) return bad("actor.reconnect_max_s", "must be > 0");
+  for (const absl::Status& s : {range("actor.send_hwm", a.send_hwm(), 1, 1000000),
+                                range("actor.send_buffer_kb", a.send_buffer_kb(), 4, kMaxBufferKb),
+                                range("actor.request_timeout_s", a.request_timeout_s(), 0.01, 3600),
+                                range("actor.reconnect_max_s", a.reconnect_max_s(), 0.01, 3600),
+                                range("actor.inference_batch", a.inference_batch(), 0, 1 << 20)}) {
+    if (!s.ok()) return s;
+  }
   // A chunk must fit the learner's message limit (about 170 bytes per env step, plus slack).
   const int64_t chunk_bytes = int64_t{l.chunk_steps()} * t.num_envs() * 200;
   if (chunk_bytes > (int64_t{l.max_message_mb()} << 20)) {

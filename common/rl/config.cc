@@ -7,6 +7,8 @@
 #include "common/nn/model_spec.h"
 #include "common/sim/params.h"
 #include "common/util/proto_io.h"
+#include "google/protobuf/descriptor.h"
+#include "google/protobuf/message.h"
 
 namespace avdrl::rl {
 namespace {
@@ -120,7 +122,31 @@ absl::Status ValidateTrain(const proto::RunConfig& config) {
 
 }  // namespace
 
+// Every floating-point field set anywhere in `msg` must be finite: no setting of avdrl means
+// infinity or NaN, and one that slips through a "> 0" check misbehaves far from its cause.
+static absl::Status CheckAllFinite(const google::protobuf::Message& msg, const std::string& prefix) {
+  const google::protobuf::Reflection* r = msg.GetReflection();
+  std::vector<const google::protobuf::FieldDescriptor*> fields;
+  r->ListFields(msg, &fields);
+  for (const google::protobuf::FieldDescriptor* f : fields) {
+    const std::string name = prefix.empty() ? f->name() : absl::StrCat(prefix, ".", f->name());
+    if (f->is_repeated()) continue;  // no repeated numbers in a RunConfig
+    double v = 0;
+    switch (f->cpp_type()) {
+      case google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE:
+        AVDRL_RETURN_IF_ERROR(CheckAllFinite(r->GetMessage(msg, f), name));
+        continue;
+      case google::protobuf::FieldDescriptor::CPPTYPE_DOUBLE: v = r->GetDouble(msg, f); break;
+      case google::protobuf::FieldDescriptor::CPPTYPE_FLOAT: v = r->GetFloat(msg, f); break;
+      default: continue;
+    }
+    if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat(name, " must be finite, got ", v));
+  }
+  return absl::OkStatus();
+}
+
 absl::Status ValidateRunConfig(const proto::RunConfig& config) {
+  AVDRL_RETURN_IF_ERROR(CheckAllFinite(config, ""));
   if (absl::StatusOr<sim::SimParams> p = sim::SimParams::FromProto(config.sim()); !p.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("sim: ", p.status().message()));
   }
@@ -172,6 +198,11 @@ absl::Status ApplyConfigOverrides(const ConfigOverrides& overrides, const std::s
 absl::StatusOr<proto::RunConfig> LoadRunConfig(const std::string& path, const ConfigOverrides& overrides) {
   proto::RunConfig config;
   if (absl::Status s = ReadTextProtoFile(path, &config); !s.ok()) return s;
+  if (config.ByteSizeLong() == 0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        path, ": sets no field (an empty RunConfig would train every default); write the sections "
+              "to use, or start from a preset (--preset paper_baseline, deploy/configs/)"));
+  }
   if (absl::Status s = ApplyConfigOverrides(overrides, path, &config); !s.ok()) return s;
   return config;
 }

@@ -30,7 +30,8 @@ absl::StatusOr<SimParams> SimParams::FromProto(const proto::SimConfig& c) {
   AVDRL_REQUIRE(c.speed_limit_mps() > 0, "speed_limit_mps", c.speed_limit_mps(), "must be > 0");
   AVDRL_REQUIRE(c.vehicles_count() >= 0 && c.vehicles_count() <= 10000, "vehicles_count",
                 c.vehicles_count(), "must be in [0, 10000]");
-  AVDRL_REQUIRE(c.vehicles_density() > 0, "vehicles_density", c.vehicles_density(), "must be > 0");
+  AVDRL_REQUIRE(c.vehicles_density() > 0 && c.vehicles_density() <= 100, "vehicles_density", c.vehicles_density(),
+                "must be in (0, 100]");
   AVDRL_REQUIRE(c.ego_spacing() > 0, "ego_spacing", c.ego_spacing(), "must be > 0");
   AVDRL_REQUIRE(c.initial_lane_id() >= -1 && c.initial_lane_id() < c.lanes_count(),
                 "initial_lane_id", c.initial_lane_id(), "must be -1 (random) or a lane index");

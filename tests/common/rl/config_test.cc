@@ -4,6 +4,7 @@
 
 #include "common/nn/model_spec.h"
 #include "common/rl/presets.h"
+#include "common/util/files.h"
 #include "common/util/proto_io.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "gtest/gtest.h"
@@ -56,6 +57,15 @@ TEST(ConfigTest, Sb3PresetsKeepStableBaselines3Defaults) {
                                                                        defaults.sim().paper_reward()))
         << name;
   }
+}
+
+TEST(ConfigTest, AnEmptyFileIsAnError) {
+  const std::string path = ::testing::TempDir() + "/avdrl_empty_config.pbtxt";
+  ASSERT_TRUE(WriteFileAtomic(path, "# nothing but a comment\n\n").ok());
+  absl::StatusOr<proto::RunConfig> c = LoadRunConfig(path);
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("sets no field"), std::string::npos) << c.status();
+  EXPECT_NE(c.status().message().find(path), std::string::npos) << c.status();
 }
 
 TEST(ConfigTest, DefaultsAreStableBaselines3s) {
@@ -195,7 +205,7 @@ TEST(ConfigOverridesTest, ValidatedLikeTheFileAndBlamed) {
   o.sets = {"ppo.learning_rate=inf"};
   bad = LoadRunConfig(Preset("paper_baseline.pbtxt"), o);
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.status().message().find("--set ppo.learning_rate=inf: ppo.learning_rate must be in"),
+  EXPECT_NE(bad.status().message().find("--set ppo.learning_rate=inf: ppo.learning_rate must be finite, got inf"),
             std::string::npos)
       << bad.status();
   o.sets = {"sim.vehicles_density=-1"};
