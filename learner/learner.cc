@@ -120,6 +120,7 @@ class Learner {
   zmq::context_t* context_;
   std::shared_ptr<spdlog::logger> log_;
   rl::CheckpointStore store_;
+  std::unique_ptr<rl::RunDirLock> run_lock_;  // held while the run writes its dir
   LearnerState state_;
   std::unique_ptr<LearnerServer> server_;
   const bool sync_;
@@ -176,6 +177,7 @@ absl::Status Learner::Start() {
       rl::StartRun(config_, spec_, options_.run_dir, store_, options_.resume);
   if (!start.ok()) return start.status();
   kept_checkpoints_ = store_.List();
+  run_lock_ = std::move(start->lock);
   train_state_ = std::move(start->state);
   expert_ = std::move(start->expert);
   if (start->resumed) {

@@ -1,5 +1,12 @@
 #include "common/rl/run_start.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
 #include <cmath>
 #include <algorithm>
 #include <filesystem>
@@ -34,6 +41,28 @@ std::string FormatMetricValue(double v) {
   if (std::isnan(v)) return "nan";
   return absl::StrFormat("%.9g", v);
 }
+
+absl::StatusOr<std::unique_ptr<RunDirLock>> RunDirLock::Acquire(const std::string& run_dir) {
+  const std::string path = absl::StrCat(run_dir, "/.lock");
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) return absl::InternalError(absl::StrCat("cannot open ", path, ": ", std::strerror(errno)));
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    char buf[32] = {0};
+    const ssize_t n = ::pread(fd, buf, sizeof(buf) - 1, 0);
+    ::close(fd);
+    std::string pid = n > 0 ? std::string(buf, static_cast<size_t>(n)) : std::string("?");
+    while (!pid.empty() && (pid.back() == '\n' || pid.back() == ' ')) pid.pop_back();
+    return absl::FailedPreconditionError(absl::StrCat("run dir '", run_dir, "' is in use by another process (pid ",
+                                                      pid, ", holding ", path, "); stop it or choose another --run-dir"));
+  }
+  const std::string pid = absl::StrCat(::getpid(), "\n");
+  if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid.data(), pid.size(), 0) < 0) {
+    // The lock holds without the pid; only the message of a second process loses it.
+  }
+  return std::unique_ptr<RunDirLock>(new RunDirLock(fd));
+}
+
+RunDirLock::~RunDirLock() { ::close(fd_); }
 
 absl::StatusOr<int> TruncateMetricsCsv(const std::string& path, int64_t version) {
   if (!std::filesystem::exists(path)) return 0;
@@ -73,10 +102,13 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
   if (ec) {
     return absl::InternalError(absl::StrCat("cannot create run dir '", run_dir, "': ", ec.message()));
   }
+  absl::StatusOr<std::unique_ptr<RunDirLock>> lock = RunDirLock::Acquire(run_dir);
+  if (!lock.ok()) return lock.status();
   const bool has_checkpoint = std::filesystem::exists(store.LatestPath()) || !store.List().empty();
   const nn::AdamOptions ppo_adam = PpoOptions::FromProto(config.ppo()).adam;
   const nn::AdamOptions imitation_adam = ImitationOptions::FromProto(config.imitation()).adam;
   RunStart start;
+  start.lock = std::move(*lock);
   if (resume) {
     if (!has_checkpoint) {
       return absl::NotFoundError(absl::StrCat("--resume: no checkpoint at ", store.LatestPath()));

@@ -3,6 +3,7 @@
 #ifndef AVDRL_COMMON_RL_RUN_START_H_
 #define AVDRL_COMMON_RL_RUN_START_H_
 
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -17,7 +18,23 @@ namespace avdrl::rl {
 // The name of the run's config copy in its run dir.
 inline constexpr char kRunConfigName[] = "config.pbtxt";
 
+// An exclusive lock on a run dir (flock on RUN_DIR/.lock, which records the holder's pid), held by
+// the one trainer or learner that writes it; released when destroyed or the process dies.
+class RunDirLock {
+ public:
+  // FailedPrecondition naming the holder's pid when another process holds it.
+  static absl::StatusOr<std::unique_ptr<RunDirLock>> Acquire(const std::string& run_dir);
+  ~RunDirLock();
+  RunDirLock(const RunDirLock&) = delete;
+  RunDirLock& operator=(const RunDirLock&) = delete;
+
+ private:
+  explicit RunDirLock(int fd) : fd_(fd) {}
+  int fd_;
+};
+
 struct RunStart {
+  std::unique_ptr<RunDirLock> lock;  // hold it for as long as the run writes its dir
   TrainingState state;
   std::optional<proto::ModelWeights> expert;  // set when the run has (or had) an imitation stage
   bool resumed = false;
@@ -29,7 +46,8 @@ struct RunStart {
   std::vector<std::string> notes;
 };
 
-// Creates run_dir if needed. Fresh (resume false): FailedPrecondition if run_dir already holds a
+// Creates run_dir if needed and locks it (RunDirLock) before anything in it is read or written.
+// Fresh (resume false): FailedPrecondition if run_dir already holds a
 // checkpoint; resume: the newest valid checkpoint (latest.pb, else the numbered ones newest
 // first: CheckpointStore::ReadNewestValid), with metrics.csv cut back to its version; initial parameters, Adam, counters and RNGs from config.train().seed(); the config is
 // written to run_dir/config.pbtxt. Resume: NotFound without a checkpoint; InvalidArgument when the

@@ -84,6 +84,7 @@ class Training {
   const TrainerOptions options_;
   std::shared_ptr<spdlog::logger> log_;
   CheckpointStore store_;
+  std::unique_ptr<RunDirLock> run_lock_;  // held while the run writes its dir
 
   proto::ModelSpec spec_;
   std::optional<nn::PolicyNet<float>> net_;
@@ -118,6 +119,7 @@ absl::Status Training::Start() {
 
   absl::StatusOr<RunStart> start = StartRun(config_, spec_, options_.run_dir, store_, options_.resume);
   if (!start.ok()) return start.status();
+  run_lock_ = std::move(start->lock);
   state_ = std::move(start->state);
   expert_ = std::move(start->expert);
   uint64_t env_seed_base = EnvSeedBase(train.seed());

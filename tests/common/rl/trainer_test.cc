@@ -17,6 +17,8 @@
 #include "common/util/csv.h"
 #include "common/util/proto_io.h"
 #include "common/util/files.h"
+#include "absl/strings/str_cat.h"
+#include "common/rl/run_start.h"
 #include "gtest/gtest.h"
 #include "spdlog/sinks/null_sink.h"
 #include "spdlog/sinks/ostream_sink.h"
@@ -164,6 +166,26 @@ TEST(TrainerTest, ResumeFallsBackToTheNewestValidCheckpointAndCutsMetrics) {
   for (const auto& row : t->rows) versions.push_back(static_cast<int>(row[v]));
   EXPECT_EQ(versions, (std::vector<int>{1, 2, 3, 4, 5, 6}));
   EXPECT_FALSE(std::filesystem::exists(dir + "/checkpoints/.latest.pb.tmpQ1w2E3"));
+}
+
+// One writer per run dir: a second trainer (or learner) on it fails before reading or writing
+// anything, naming the holder; the lock goes with the process that holds it.
+TEST(TrainerTest, ARunDirIsLockedByItsWriter) {
+  const std::string dir = RunDir("locked");
+  std::filesystem::create_directories(dir);
+  absl::StatusOr<std::unique_ptr<RunDirLock>> held = RunDirLock::Acquire(dir);
+  ASSERT_TRUE(held.ok()) << held.status();
+  absl::StatusOr<std::unique_ptr<RunDirLock>> second = RunDirLock::Acquire(dir);
+  ASSERT_FALSE(second.ok());
+  EXPECT_NE(second.status().message().find(absl::StrCat("(pid ", getpid(), ",")), std::string::npos)
+      << second.status();
+  const absl::Status s = Train(SmallConfig(), dir, false);
+  EXPECT_EQ(s.code(), absl::StatusCode::kFailedPrecondition) << s;
+  EXPECT_NE(s.message().find("is in use by another process"), std::string::npos) << s;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/config.pbtxt"));  // nothing written
+  held->reset();
+  EXPECT_TRUE(Train(SmallConfig(), dir, false).ok());
+  EXPECT_TRUE(RunDirLock::Acquire(dir).ok());  // released when the trainer returned
 }
 
 TEST(TrainerTest, ImitationStageThenPpo) {
