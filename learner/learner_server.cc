@@ -279,6 +279,12 @@ void LearnerServer::HandleChunk(zmq::message_t& body) {
   if (c.phase() != state_->weights.phase()) {
     return count(Reject::kStale, "from another training phase");
   }
+  // The imitation update reads the expert's labels of every step: a chunk without them (which
+  // ValidateChunk lets through, labels being optional in the PPO phase) would be read out of
+  // bounds.
+  if (c.phase() == proto::PHASE_IMITATION && c.expert_means_size() == 0) {
+    return count(Reject::kShape, "an imitation-phase chunk without the expert's labels");
+  }
   if (state_->sync) {
     if (c.policy_version() != current || c.batch_id() != state_->weights.batch_id() ||
         !state_->active.count(c.actor_id())) {

@@ -234,6 +234,29 @@ TEST_F(LearnerServerTest, RejectsBadChunksCountingEachReason) {
   EXPECT_EQ(Chunks(), 1);
 }
 
+// In the imitation phase the update reads the expert's labels of every step: a well-formed chunk
+// without them is refused (it once reached the batch assembly and crashed the learner).
+TEST_F(LearnerServerTest, ImitationChunksWithoutExpertLabelsAreRejected) {
+  const uint32_t a = Register(4);
+  {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    state_->active.insert(a);
+    state_->weights.set_phase(proto::PHASE_IMITATION);
+  }
+  auto c = Chunk(a, 0, 4, 0);
+  c.set_phase(proto::PHASE_IMITATION);
+  Push(c);  // no labels
+  ASSERT_TRUE(WaitFor([&] { return Rejected(service::Reject::kShape) == 1; }));
+  auto labelled = Chunk(a, 0, 4, 1);
+  labelled.set_phase(proto::PHASE_IMITATION);
+  for (int i = 0; i < 2 * 4 * 2; ++i) labelled.add_expert_means(0.1f);
+  for (int i = 0; i < 2 * 4; ++i) labelled.add_expert_values(1.0f);
+  Push(labelled);
+  ASSERT_TRUE(WaitFor([&] { return Chunks() == 1; }));
+  std::lock_guard<std::mutex> lock(state_->mu);
+  EXPECT_EQ(Rejected(service::Reject::kShape), 1);
+}
+
 TEST_F(LearnerServerTest, OversizedMessagesAreRefusedByTheSocket) {
   const uint32_t a = Register(8);
   {
