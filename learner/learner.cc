@@ -471,6 +471,10 @@ absl::Status Learner::Train() {
   if (train_state_.counters.phase() == proto::PHASE_IMITATION) {
     const rl::ImitationStats st =
         imitation_->Update(batch_, &train_state_.params, &train_state_.adam, &train_state_.learner_rng);
+    if (st.skipped_steps > 0) {
+      log_->warn("update of version {}: {} minibatch step(s) skipped: non-finite loss or gradient (a poisoned batch?)",
+                 train_state_.counters.policy_version(), st.skipped_steps);
+    }
     train_state_.counters.set_imitation_env_steps(train_state_.counters.imitation_env_steps() +
                                                   batch_.size());
     train_state_.counters.set_imitation_updates(train_state_.counters.imitation_updates() + 1);
@@ -485,6 +489,10 @@ absl::Status Learner::Train() {
                                           train.total_env_steps());
     const rl::PpoStats st =
         ppo_->Update(batch_, lr, &train_state_.params, &train_state_.adam, &train_state_.learner_rng);
+    if (st.skipped_steps > 0) {
+      log_->warn("update of version {}: {} minibatch step(s) skipped: non-finite loss or gradient (a poisoned batch?)",
+                 train_state_.counters.policy_version(), st.skipped_steps);
+    }
     train_state_.counters.set_updates(train_state_.counters.updates() + 1);
     row["learning_rate"] = st.learning_rate;
     row["policy_loss"] = st.policy_loss;

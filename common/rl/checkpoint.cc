@@ -191,6 +191,16 @@ absl::Status CheckpointStore::Save(const proto::Checkpoint& checkpoint, int64_t 
   if (ec) {
     return absl::InternalError(absl::StrCat("cannot create '", dir_, "': ", ec.message()));
   }
+  // Never write what could not be read back: a non-finite model or optimiser state would make
+  // every later resume refuse the run.
+  for (const auto* values : {&checkpoint.parameters(), &checkpoint.adam().m(), &checkpoint.adam().v()}) {
+    for (float v : *values) {
+      if (!std::isfinite(v)) {
+        return absl::InternalError(absl::StrCat("not writing checkpoint ", number,
+                                                ": its parameters or optimiser state are not finite"));
+      }
+    }
+  }
   proto::Checkpoint sealed = checkpoint;
   sealed.set_crc32(CheckpointCrc(checkpoint));
   if (absl::Status s = WriteBinaryProtoFile(NumberedPath(number), sealed); !s.ok()) return s;

@@ -104,16 +104,22 @@ ImitationStats ImitationUpdater::Update(const RolloutBatch& batch, std::vector<f
       action_sum += action_mse;
       value_sum += value_mse;
       loss_sum += options_.action_weight * action_mse + options_.value_weight * value_mse;
-      norm_sum += ClipGradientNorm(options_.max_grad_norm, &grad_);
-      adam->Step(grad_.data(), options_.learning_rate, params->data());
       ++stats.minibatches;
+      // As in PPO: a minibatch with a non-finite loss or gradient is not stepped on.
+      const double norm = ClipGradientNorm(options_.max_grad_norm, &grad_);
+      if (!std::isfinite(norm) || !std::isfinite(action_mse) || !std::isfinite(value_mse)) {
+        ++stats.skipped_steps;
+        continue;
+      }
+      norm_sum += norm;
+      adam->Step(grad_.data(), options_.learning_rate, params->data());
     }
   }
   const double m = std::max(stats.minibatches, 1);
   stats.loss = loss_sum / m;
   stats.action_mse = action_sum / m;
   stats.value_mse = value_sum / m;
-  stats.grad_norm = norm_sum / m;
+  stats.grad_norm = norm_sum / std::max(stats.minibatches - stats.skipped_steps, 1);
   return stats;
 }
 

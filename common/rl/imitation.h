@@ -69,6 +69,7 @@ struct ImitationStats {
   double value_mse = 0;
   double grad_norm = 0;   // before clipping
   int minibatches = 0;
+  int skipped_steps = 0;  // minibatches not stepped on: their loss or gradient was not finite
 };
 
 // Not thread-safe (owns its worker threads and scratch).

@@ -253,7 +253,14 @@ PpoStats PpoUpdater::Update(const RolloutBatch& batch, double learning_rate,
         stats.early_stopped = true;
         break;
       }
-      grad_norm_sum += ClipGradientNorm(options_.max_grad_norm, &grad_);
+      // A minibatch whose loss or gradient is not finite (a poisoned batch) is not stepped on:
+      // it would turn every parameter it reaches into NaN.
+      const double norm = ClipGradientNorm(options_.max_grad_norm, &grad_);
+      if (!std::isfinite(norm) || !std::isfinite(mb_sums.policy_loss) || !std::isfinite(mb_sums.value_loss)) {
+        ++stats.skipped_steps;
+        continue;
+      }
+      grad_norm_sum += norm;
       adam->Step(grad_.data(), learning_rate, params->data());
     }
   }
@@ -263,7 +270,7 @@ PpoStats PpoUpdater::Update(const RolloutBatch& batch, double learning_rate,
   stats.approx_kl = all.approx_kl / m;
   stats.clip_fraction = all.clipped / m;
   stats.entropy = entropy_sum / m;
-  const int steps_taken = stats.minibatches - (stats.early_stopped ? 1 : 0);
+  const int steps_taken = stats.minibatches - (stats.early_stopped ? 1 : 0) - stats.skipped_steps;
   stats.grad_norm = steps_taken > 0 ? grad_norm_sum / steps_taken : 0.0;
   return stats;
 }

@@ -108,6 +108,7 @@ struct PpoStats {
   int minibatches = 0;
   int epochs = 0;                 // epochs started
   bool early_stopped = false;
+  int skipped_steps = 0;          // minibatches not stepped on: their loss or gradient was not finite
   // max |r - 1| on the first minibatch of the first epoch: exactly 0 when the batch's log-probs
   // come from the current parameters (the reconstruction check of docs/training.md section 12.3).
   double first_minibatch_max_abs_ratio_deviation = 0;

@@ -231,6 +231,10 @@ absl::Status Training::ImitationStage() {
                        train.steps_per_env(), &batch_, &finished_);
     const Clock::time_point t1 = Clock::now();
     const ImitationStats stats = updater.Update(batch_, &state_.params, &state_.adam, &state_.learner_rng);
+    if (stats.skipped_steps > 0) {
+      log_->warn("update of version {}: {} minibatch step(s) skipped: non-finite loss or gradient",
+                 state_.counters.policy_version(), stats.skipped_steps);
+    }
     const Clock::time_point t2 = Clock::now();
     state_.counters.set_imitation_env_steps(state_.counters.imitation_env_steps() + batch_.size());
     state_.counters.set_imitation_updates(state_.counters.imitation_updates() + 1);
@@ -281,6 +285,10 @@ absl::Status Training::PpoStage() {
     state_.counters.set_env_steps(state_.counters.env_steps() + batch_.size());
     const double lr = PpoLearningRate(options, state_.counters.env_steps(), train.total_env_steps());
     const PpoStats stats = updater.Update(batch_, lr, &state_.params, &state_.adam, &state_.learner_rng);
+    if (stats.skipped_steps > 0) {
+      log_->warn("update of version {}: {} minibatch step(s) skipped: non-finite loss or gradient",
+                 state_.counters.policy_version(), stats.skipped_steps);
+    }
     const Clock::time_point t2 = Clock::now();
     state_.counters.set_updates(state_.counters.updates() + 1);
     MetricsRow row;

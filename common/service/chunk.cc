@@ -7,15 +7,30 @@
 namespace avdrl::service {
 namespace {
 
+// Bounds on the magnitudes a chunk may carry, far above anything an actor produces (observations
+// are clipped to [-1, 1], the paper's reward is in [0, 1] a step, values are returns of at most a few
+// hundred, log-probs of a 2-D Gaussian with log-std >= -20 are below 50) and far below what
+// overflows float arithmetic in the update: a finite but absurd number (3e38) from one client
+// would otherwise turn the parameters into NaN.
+constexpr double kMaxObservation = 1e3;
+constexpr double kMaxReward = 1e6;
+constexpr double kMaxValue = 1e9;
+constexpr double kMaxLogProb = 1e6;
+constexpr double kMaxAction = 1e3;
+
 template <typename Array>
-std::optional<ChunkError> CheckArray(const Array& a, int64_t expected, const char* name) {
+std::optional<ChunkError> CheckArray(const Array& a, int64_t expected, const char* name, double bound) {
   if (a.size() != expected) {
     return ChunkError{Reject::kShape, absl::StrCat(name, " has ", a.size(), " values, expected ",
                                                    expected)};
   }
   for (int i = 0; i < a.size(); ++i) {
-    if (!std::isfinite(a.Get(i))) {
+    const double v = a.Get(i);
+    if (!std::isfinite(v)) {
       return ChunkError{Reject::kNonFinite, absl::StrCat(name, "[", i, "] is not finite")};
+    }
+    if (std::abs(v) > bound) {
+      return ChunkError{Reject::kNonFinite, absl::StrCat(name, "[", i, "] = ", v, " is beyond +-", bound)};
     }
   }
   return std::nullopt;
@@ -47,18 +62,18 @@ std::optional<ChunkError> ValidateChunk(const proto::TrajectoryChunk& c, const C
   }
   const int64_t te = static_cast<int64_t>(c.num_envs()) * c.num_steps();
   std::optional<ChunkError> err;
-  if ((err = CheckArray(c.observations(), te * s.obs_size, "observations"))) return err;
-  if ((err = CheckArray(c.actions(), te * s.action_dim, "actions"))) return err;
-  if ((err = CheckArray(c.log_probs(), te, "log_probs"))) return err;
-  if ((err = CheckArray(c.values(), te, "values"))) return err;
-  if ((err = CheckArray(c.rewards(), te, "rewards"))) return err;
-  if ((err = CheckArray(c.truncation_values(), te, "truncation_values"))) return err;
-  if ((err = CheckArray(c.last_values(), c.num_envs(), "last_values"))) return err;
+  if ((err = CheckArray(c.observations(), te * s.obs_size, "observations", kMaxObservation))) return err;
+  if ((err = CheckArray(c.actions(), te * s.action_dim, "actions", kMaxAction))) return err;
+  if ((err = CheckArray(c.log_probs(), te, "log_probs", kMaxLogProb))) return err;
+  if ((err = CheckArray(c.values(), te, "values", kMaxValue))) return err;
+  if ((err = CheckArray(c.rewards(), te, "rewards", kMaxReward))) return err;
+  if ((err = CheckArray(c.truncation_values(), te, "truncation_values", kMaxValue))) return err;
+  if ((err = CheckArray(c.last_values(), c.num_envs(), "last_values", kMaxValue))) return err;
   if ((err = CheckFlags(c.terminated(), te, "terminated"))) return err;
   if ((err = CheckFlags(c.truncated(), te, "truncated"))) return err;
   if (c.expert_means_size() > 0 || c.expert_values_size() > 0) {
-    if ((err = CheckArray(c.expert_means(), te * s.action_dim, "expert_means"))) return err;
-    if ((err = CheckArray(c.expert_values(), te, "expert_values"))) return err;
+    if ((err = CheckArray(c.expert_means(), te * s.action_dim, "expert_means", kMaxAction))) return err;
+    if ((err = CheckArray(c.expert_values(), te, "expert_values", kMaxValue))) return err;
   }
   for (const auto& ep : c.episodes()) {
     if (!std::isfinite(ep.episode_return()) || !std::isfinite(ep.distance_m()) ||

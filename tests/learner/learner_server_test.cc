@@ -257,6 +257,31 @@ TEST_F(LearnerServerTest, ImitationChunksWithoutExpertLabelsAreRejected) {
   EXPECT_EQ(Rejected(service::Reject::kShape), 1);
 }
 
+// Finite but absurd numbers (one client's 3e38 rewards or values once made every parameter NaN)
+// are refused like non-finite ones, naming the array and the bound.
+TEST_F(LearnerServerTest, AbsurdValuesAreRejected) {
+  const uint32_t a = Register(4);
+  {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    state_->active.insert(a);
+  }
+  auto rewards = Chunk(a, 0, 4, 0);
+  rewards.set_rewards(2, 3e38f);
+  Push(rewards);
+  auto values = Chunk(a, 0, 4, 1);
+  values.set_values(0, -3e38f);
+  Push(values);
+  auto obs = Chunk(a, 0, 4, 2);
+  obs.set_observations(5, 1e6f);
+  Push(obs);
+  auto logp = Chunk(a, 0, 4, 3);
+  logp.set_log_probs(1, 1e30f);
+  Push(logp);
+  ASSERT_TRUE(WaitFor([&] { return Rejected(service::Reject::kNonFinite) == 4; }));
+  Push(Chunk(a, 0, 4, 4));  // an ordinary chunk still goes through
+  ASSERT_TRUE(WaitFor([&] { return Chunks() == 1; }));
+}
+
 TEST_F(LearnerServerTest, OversizedMessagesAreRefusedByTheSocket) {
   const uint32_t a = Register(8);
   {

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -179,6 +180,21 @@ TEST(CheckpointStoreTest, ChecksumRejectsChangedBytesAndOldFilesStillRead) {
   old.clear_crc32();
   ASSERT_TRUE(WriteBinaryProtoFile(dir + "/old.pb", old).ok());
   EXPECT_TRUE(ReadCheckpoint(dir + "/old.pb").ok());
+}
+
+TEST(CheckpointStoreTest, NonFiniteStateIsNeverWritten) {
+  const Fixture f;
+  const std::string dir = TempDir("nonfinite");
+  CheckpointStore store(dir, 3);
+  ASSERT_TRUE(store.Save(MakeCheckpoint(f.config, f.spec, f.state, nullptr), 1).ok());
+  proto::Checkpoint bad = MakeCheckpoint(f.config, f.spec, f.state, nullptr);
+  bad.set_parameters(3, std::nanf(""));
+  EXPECT_EQ(store.Save(bad, 2).code(), absl::StatusCode::kInternal);
+  bad = MakeCheckpoint(f.config, f.spec, f.state, nullptr);
+  bad.mutable_adam()->set_v(0, std::numeric_limits<float>::infinity());
+  EXPECT_EQ(store.Save(bad, 2).code(), absl::StatusCode::kInternal);
+  EXPECT_EQ(store.List(), (std::vector<int64_t>{1}));  // the last good one is still the newest
+  EXPECT_TRUE(ReadCheckpoint(store.LatestPath()).ok());
 }
 
 TEST(CheckpointStoreTest, NewestValidFallsBackPastCorruptAndTruncatedFiles) {

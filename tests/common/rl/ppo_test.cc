@@ -206,6 +206,32 @@ TEST(PpoUpdaterTest, RatioIsExactlyOneOnTheFirstMinibatch) {
   }
 }
 
+// A poisoned batch (finite but absurd values: 3e38 overflows the advantages) never reaches the
+// parameters: the minibatches whose loss or gradient is not finite are skipped and counted, every
+// parameter stays finite, and an ordinary batch afterwards trains as usual.
+TEST(PpoUpdaterTest, NonFiniteMinibatchesAreSkippedNotStepped) {
+  HighwayRollout r = CollectHighway(0, 32, 4, 7);
+  PpoOptions options;
+  options.num_epochs = 1;
+  PpoUpdater updater(&*r.net, options);
+  nn::Adam adam(r.net->num_params(), options.adam);
+  sim::Rng rng(1);
+  rl::RolloutBatch poisoned = r.batch;
+  for (float& v : poisoned.values) v = 3e38f;
+  for (float& x : poisoned.rewards) x = 3e38f;
+  const std::vector<float> before = r.params;
+  const PpoStats bad = updater.Update(poisoned, 3e-4, &r.params, &adam, &rng);
+  EXPECT_EQ(bad.minibatches, 2);
+  EXPECT_EQ(bad.skipped_steps, 2);
+  EXPECT_EQ(adam.step(), 0);
+  EXPECT_EQ(r.params, before);
+  const PpoStats good = updater.Update(r.batch, 3e-4, &r.params, &adam, &rng);
+  EXPECT_EQ(good.skipped_steps, 0);
+  EXPECT_EQ(adam.step(), 2);
+  for (float p : r.params) ASSERT_TRUE(std::isfinite(p));
+  EXPECT_NE(r.params, before);
+}
+
 // The same inputs give bit-identical parameters; one and two threads agree closely (their
 // gradient sums are rounded in different orders).
 TEST(PpoUpdaterTest, DeterministicAndThreadCountsAgree) {
