@@ -154,14 +154,8 @@ int main(int argc, char** argv) {
   if (total_env_steps > 0) {
     overrides.sets.insert(overrides.sets.begin(), absl::StrCat("train.total_env_steps=", total_env_steps));
   }
-  absl::StatusOr<avdrl::proto::RunConfig> config =
-      preset.empty() ? avdrl::rl::LoadRunConfig(config_path, overrides) : avdrl::rl::LoadPreset(preset);
+  absl::StatusOr<avdrl::proto::RunConfig> config = avdrl::rl::LoadConfigOrPreset(config_path, preset, overrides);
   if (!config.ok()) return Fail(std::string(config.status().message()));
-  if (!preset.empty()) {
-    if (absl::Status s = avdrl::rl::ApplyConfigOverrides(overrides, "preset " + preset, &*config); !s.ok()) {
-      return Fail(std::string(s.message()));
-    }
-  }
   avdrl::proto::LearnerConfig* lc = config->mutable_learner();
   if (!trajectory_bind.empty()) lc->set_trajectory_bind(trajectory_bind);
   if (!weights_bind.empty()) lc->set_weights_bind(weights_bind);

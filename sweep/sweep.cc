@@ -179,20 +179,14 @@ absl::StatusOr<proto::SweepConfig> LoadSweepConfig(const std::string& path) {
 }
 
 absl::StatusOr<proto::RunConfig> TrialRunConfig(const SweepPlan& plan, const Trial& trial) {
-  absl::StatusOr<proto::RunConfig> base = plan.base_config_path.empty()
-                                              ? rl::LoadPreset(plan.base_preset)
-                                              : rl::LoadRunConfig(plan.base_config_path);
-  if (!base.ok()) return base.status();
   rl::ConfigOverrides o;
   o.sets = trial.sets;
   o.seed = trial.seed;
-  if (absl::Status s = rl::ApplyConfigOverrides(o, plan.base_config_path.empty() ? "preset " + plan.base_preset
-                                                                                 : plan.base_config_path,
-                                                &*base);
-      !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("trial ", trial.name, ": ", s.message()));
+  absl::StatusOr<proto::RunConfig> config = rl::LoadConfigOrPreset(plan.base_config_path, plan.base_preset, o);
+  if (!config.ok()) {
+    return absl::Status(config.status().code(), absl::StrCat("trial ", trial.name, ": ", config.status().message()));
   }
-  return base;
+  return config;
 }
 
 absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::string& sweep_file_dir) {
@@ -205,8 +199,7 @@ absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::
   } else {
     plan.base_preset = sweep.base_preset();
   }
-  absl::StatusOr<proto::RunConfig> base = plan.base_config_path.empty() ? rl::LoadPreset(plan.base_preset)
-                                                                        : rl::LoadRunConfig(plan.base_config_path);
+  absl::StatusOr<proto::RunConfig> base = rl::LoadConfigOrPreset(plan.base_config_path, plan.base_preset);
   if (!base.ok()) return absl::InvalidArgumentError(absl::StrCat("base: ", base.status().message()));
   plan.total_env_steps = sweep.total_env_steps() > 0 ? sweep.total_env_steps() : base->train().total_env_steps();
   if (plan.total_env_steps <= 0) return absl::InvalidArgumentError("the trials' total_env_steps is 0");

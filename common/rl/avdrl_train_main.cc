@@ -65,13 +65,7 @@ int main(int argc, char** argv) {
     std::cerr << "avdrl-train: error: give one of --config or --preset (see --help)\n";
     return 1;
   }
-  absl::StatusOr<avdrl::proto::RunConfig> config =
-      preset.empty() ? avdrl::rl::LoadRunConfig(config_path, overrides) : avdrl::rl::LoadPreset(preset);
-  if (config.ok() && !preset.empty()) {
-    if (absl::Status s = avdrl::rl::ApplyConfigOverrides(overrides, "preset " + preset, &*config); !s.ok()) {
-      config = s;
-    }
-  }
+  absl::StatusOr<avdrl::proto::RunConfig> config = avdrl::rl::LoadConfigOrPreset(config_path, preset, overrides);
   if (!config.ok()) {
     std::cerr << "avdrl-train: error: " << config.status().message() << "\n";
     return 1;

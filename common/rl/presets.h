@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "common/rl/config.h"
 #include "proto/run.pb.h"
 
 namespace avdrl::rl {
@@ -21,6 +22,12 @@ absl::StatusOr<std::string> PresetText(const std::string& name);
 
 // Parsed and validated (rl::ValidateRunConfig).
 absl::StatusOr<proto::RunConfig> LoadPreset(const std::string& name);
+
+// The RunConfig a command line names: the file `path` or the preset `preset` (exactly one of them
+// non-empty; InvalidArgument otherwise), with `overrides` applied and the result validated
+// (LoadRunConfig / ApplyConfigOverrides).
+absl::StatusOr<proto::RunConfig> LoadConfigOrPreset(const std::string& path, const std::string& preset,
+                                                    const ConfigOverrides& overrides = {});
 
 }  // namespace avdrl::rl
 
