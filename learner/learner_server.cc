@@ -71,6 +71,9 @@ absl::Status LearnerServer::Start() {
       s->set(zmq::sockopt::rcvhwm, options_.receive_hwm);
       s->set(zmq::sockopt::rcvbuf, options_.receive_buffer_bytes);
     }
+    if (type == zmq::socket_type::router || type == zmq::socket_type::pub) {
+      s->set(zmq::sockopt::sndhwm, options_.send_hwm);
+    }
     if (type == zmq::socket_type::router && !options_.control_local_bind.empty()) {
       // Security options only reach later binds: this endpoint stays without CURVE.
       try {
@@ -264,9 +267,19 @@ void LearnerServer::HandleChunk(zmq::message_t& body) {
                                                    c.env_begin() + c.num_envs(), ") but assigned [",
                                                    a->env_begin, ", ", a->env_begin + a->num_envs, ")"));
   }
-  if (static_cast<int64_t>(c.sequence()) <= state_->registry.LastSequence(c.actor_id())) {
+  // Sequences move forward by a bounded step. Once a chunk is identified (its actor and range
+  // check out) its sequence is spent, accepted or not, so an actor whose chunks are rejected for a
+  // while (stale, say) never drifts out of the window.
+  const uint64_t next = static_cast<uint64_t>(state_->registry.LastSequence(c.actor_id()) + 1);
+  if (c.sequence() < next) {
     return count(Reject::kDuplicate, absl::StrCat("sequence ", c.sequence(), " already seen"));
   }
+  if (c.sequence() - next >= service::kMaxSequenceStep) {
+    return count(Reject::kSequenceJump,
+                 absl::StrCat("sequence ", c.sequence(), " jumps more than ",
+                              service::kMaxSequenceStep, " past the next expected, ", next));
+  }
+  state_->registry.SetLastSequence(c.actor_id(), static_cast<int64_t>(c.sequence()));
   const int64_t current = state_->weights.version();
   if (c.policy_version() > current) {
     return count(Reject::kFutureVersion,
@@ -295,7 +308,6 @@ void LearnerServer::HandleChunk(zmq::message_t& body) {
     return count(Reject::kStale, absl::StrCat("lag ", current - c.policy_version(), " > max ",
                                               state_->max_policy_lag));
   }
-  state_->registry.SetLastSequence(c.actor_id(), static_cast<int64_t>(c.sequence()));
   state_->events.push_back(std::move(ev));
   state_->events_cv.notify_all();
 }

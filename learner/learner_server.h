@@ -31,6 +31,11 @@ struct ServerOptions {
   int64_t max_message_bytes = 64 << 20;
   int receive_hwm = 4;
   int receive_buffer_bytes = 256 << 10;
+  // Outgoing messages queued per peer on the control (ROUTER) and weights (PUB) sockets. A client
+  // that sends requests but never reads the replies, or a subscriber that never reads, costs at
+  // most this many messages; later ones to it are dropped (a control client retries, and an actor
+  // fetches weights it missed when its heartbeat shows a newer version).
+  int send_hwm = 8;
   int chunk_queue = 16;
   std::chrono::milliseconds linger{1000};
   std::chrono::milliseconds expiry_check{100};

@@ -16,6 +16,7 @@ const char* RejectName(Reject r) {
     case Reject::kWrongRange: return "wrong_range";
     case Reject::kDuplicate: return "duplicate";
     case Reject::kBadRequest: return "bad_request";
+    case Reject::kSequenceJump: return "sequence_jump";
   }
   return "unknown";
 }

@@ -2,6 +2,7 @@
 #ifndef AVDRL_COMMON_SERVICE_MESSAGES_H_
 #define AVDRL_COMMON_SERVICE_MESSAGES_H_
 
+#include <cstdint>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -24,8 +25,14 @@ enum class Reject {
   kWrongRange,     // env range other than the one assigned to the actor
   kDuplicate,      // a chunk position already filled
   kBadRequest,     // a control request the learner cannot serve
+  kSequenceJump,   // a chunk sequence more than kMaxSequenceStep past the actor's last one
 };
-inline constexpr int kNumRejects = 10;
+inline constexpr int kNumRejects = 11;
+
+// How far one chunk's sequence may jump past the last one seen from its actor. An actor numbers its
+// chunks 0, 1, 2, ...; a larger jump (a forged or corrupted header) would make every later chunk
+// of that actor a duplicate, so it is rejected instead.
+inline constexpr uint64_t kMaxSequenceStep = 1024;
 const char* RejectName(Reject r);
 
 // Serialises `msg` into a ZeroMQ message (one frame).

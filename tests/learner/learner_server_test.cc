@@ -282,6 +282,38 @@ TEST_F(LearnerServerTest, AbsurdValuesAreRejected) {
   ASSERT_TRUE(WaitFor([&] { return Chunks() == 1; }));
 }
 
+// One chunk carrying a live actor's id and a huge sequence number once made every later chunk of
+// that actor a duplicate, stalling a synchronous run for good. Sequences move forward by at most
+// kMaxSequenceStep; a chunk's sequence is spent even when the chunk is rejected for another reason,
+// so an actor's own stream never leaves the window.
+TEST_F(LearnerServerTest, SequenceJumpsAreRejectedAndTheActorCarriesOn) {
+  const uint32_t a = Register(4);
+  {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    state_->active.insert(a);
+  }
+  Push(Chunk(a, 0, 4, 0));
+  ASSERT_TRUE(WaitFor([&] { return Chunks() == 1; }));
+  Push(Chunk(a, 0, 4, uint64_t{1} << 62));  // forged
+  Push(Chunk(a, 0, 4, ~uint64_t{0}));       // forged, the largest uint64
+  Push(Chunk(a, 0, 4, 1 + service::kMaxSequenceStep));  // one past the window
+  ASSERT_TRUE(WaitFor([&] { return Rejected(service::Reject::kSequenceJump) == 3; }));
+  {
+    auto stale = Chunk(a, 0, 4, 1);
+    stale.set_batch_id(6);
+    Push(stale);  // rejected as stale, but sequence 1 is spent
+  }
+  ASSERT_TRUE(WaitFor([&] { return Rejected(service::Reject::kStale) == 1; }));
+  Push(Chunk(a, 0, 4, 1));  // so a copy of it is a duplicate
+  Push(Chunk(a, 0, 4, 2));  // and the actor's next chunk goes through
+  Push(Chunk(a, 0, 4, 2 + service::kMaxSequenceStep));  // the last sequence inside the window
+  ASSERT_TRUE(WaitFor([&] { return Chunks() == 3; }));
+  std::lock_guard<std::mutex> lock(state_->mu);
+  EXPECT_EQ(Rejected(service::Reject::kDuplicate), 1);
+  EXPECT_EQ(Rejected(service::Reject::kSequenceJump), 3);
+  EXPECT_EQ(state_->events.back().chunk.sequence(), 2 + service::kMaxSequenceStep);
+}
+
 TEST_F(LearnerServerTest, OversizedMessagesAreRefusedByTheSocket) {
   const uint32_t a = Register(8);
   {
