@@ -18,8 +18,8 @@
 #include "learner/learner.h"
 #include "common/rl/presets.h"
 #include "learner/status_client.h"
-#include "spdlog/sinks/basic_file_sink.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
+#include "common/util/deferred_file_sink.h"
 #include "spdlog/spdlog.h"
 
 namespace {
@@ -184,15 +184,10 @@ int main(int argc, char** argv) {
     resume = std::filesystem::exists(std::filesystem::path(run_dir) / "checkpoints" / "latest.pb");
   }
 
-  std::error_code ec;
-  std::filesystem::create_directories(run_dir, ec);
   auto console = std::make_shared<spdlog::sinks::stdout_color_sink_mt>();
-  std::shared_ptr<spdlog::sinks::basic_file_sink_mt> file;
-  try {
-    file = std::make_shared<spdlog::sinks::basic_file_sink_mt>(run_dir + "/learner.log", false);
-  } catch (const spdlog::spdlog_ex& e) {
-    return Fail(std::string("cannot open the log in '") + run_dir + "': " + e.what());
-  }
+  // learner.log opens once the learner owns the run dir (its lock and binds succeeded): a learner
+  // that fails to start next to a live one writes nothing into that run's dir.
+  auto file = std::make_shared<avdrl::util::DeferredFileSink>();
   auto log = std::make_shared<spdlog::logger>("learner", spdlog::sinks_init_list{console, file});
   log->flush_on(spdlog::level::info);
   spdlog::set_default_logger(log);
@@ -213,6 +208,7 @@ int main(int argc, char** argv) {
   options.resume = resume;
   options.stop = &g_stop;
   options.checkpoint_now = &g_checkpoint;
+  options.on_run_dir_ready = [&file, &run_dir] { file->Open(run_dir + "/learner.log"); };
   // Declared in this order so that they go away in the other: metrics, then the ZAP handler (only
   // after RunLearner closed the sockets it guards), then the context.
   zmq::context_t context;

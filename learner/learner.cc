@@ -183,22 +183,12 @@ absl::Status Learner::Start() {
   if (start->resumed) {
     last_checkpoint_version_ = train_state_.counters.policy_version();
     last_checkpoint_path_ = store_.LatestPath();
-    for (const std::string& note : start->notes) log_->warn("resume: {}", note);
-    log_->info("resumed {} at policy version {} ({} PPO env steps, {} imitation env steps)",
-               start->resumed_from, train_state_.counters.policy_version(), train_state_.counters.env_steps(),
-               train_state_.counters.imitation_env_steps());
   }
   // The actors own the action-noise streams: the checkpoint's copies are their initial states
   // (so that avdrl-train can resume a learner's run).
   ppo_ = std::make_unique<rl::PpoUpdater>(&*net_, rl::PpoOptions::FromProto(config_.ppo()));
   imitation_ = std::make_unique<rl::ImitationUpdater>(
       &*net_, rl::ImitationOptions::FromProto(config_.imitation()));
-
-  const std::string metrics_path = absl::StrCat(options_.run_dir, "/", kMetricsName);
-  const bool append = options_.resume && std::filesystem::exists(metrics_path);
-  metrics_.open(metrics_path, append ? std::ios::app : std::ios::trunc);
-  if (!metrics_) return absl::InternalError(absl::StrCat("cannot open '", metrics_path, "'"));
-  if (!append) metrics_ << absl::StrJoin(LearnerMetricsColumns(), ",") << "\n";
 
   {
     std::lock_guard<std::mutex> lock(state_.mu);
@@ -218,6 +208,27 @@ absl::Status Learner::Start() {
   // answering on their ports).
   UpdateStatus();
   if (absl::Status s = server_->Start(); !s.ok()) return s;
+  // Nothing in the run dir is written before the lock and the binds succeed: a learner that
+  // cannot bind (another one holds the ports) leaves a live run's files alone.
+  if (options_.on_run_dir_ready) {
+    try {
+      options_.on_run_dir_ready();
+    } catch (const std::exception& e) {
+      return absl::InternalError(absl::StrCat("cannot open the log in '", options_.run_dir, "': ", e.what()));
+    }
+  }
+  if (absl::Status s = rl::CommitRunStart(config_, options_.run_dir, store_, &*start); !s.ok()) return s;
+  if (start->resumed) {
+    for (const std::string& note : start->notes) log_->warn("resume: {}", note);
+    log_->info("resumed {} at policy version {} ({} PPO env steps, {} imitation env steps)",
+               start->resumed_from, train_state_.counters.policy_version(), train_state_.counters.env_steps(),
+               train_state_.counters.imitation_env_steps());
+  }
+  const std::string metrics_path = absl::StrCat(options_.run_dir, "/", kMetricsName);
+  const bool append = options_.resume && std::filesystem::exists(metrics_path);
+  metrics_.open(metrics_path, append ? std::ios::app : std::ios::trunc);
+  if (!metrics_) return absl::InternalError(absl::StrCat("cannot open '", metrics_path, "'"));
+  if (!append) metrics_ << absl::StrJoin(LearnerMetricsColumns(), ",") << "\n";
   if (options_.on_bound) {
     options_.on_bound(server_->trajectory_port(), server_->weights_port(), server_->control_port());
   }

@@ -42,6 +42,10 @@ struct LearnerOptions {
   std::function<void(zmq::socket_t&)> socket_setup;
   // Called once the sockets are bound, with the ports (tests bind tcp://127.0.0.1:*).
   std::function<void(int trajectory, int weights, int control)> on_bound;
+  // Called once the learner owns the run dir (locked, sockets bound), before its first write
+  // there; avdrl-learner opens learner.log here. May throw spdlog::spdlog_ex (reported as an
+  // error).
+  std::function<void()> on_run_dir_ready;
   // Monitoring hooks (Prometheus), called on the training thread: on_update after each update with
   // its metrics.csv row (column -> value, NaN where it does not apply); on_status from the training
   // loop, at most every 100 ms, with what GetStatus would answer (actors included).

@@ -113,9 +113,6 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
     if (!has_checkpoint) {
       return absl::NotFoundError(absl::StrCat("--resume: no checkpoint at ", store.LatestPath()));
     }
-    if (const int removed = store.RemoveTemporaries(); removed > 0) {
-      start.notes.push_back(absl::StrCat("removed ", removed, " temporary file(s) of interrupted checkpoint writes"));
-    }
     std::vector<std::string> skipped;
     absl::StatusOr<proto::Checkpoint> ckpt = store.ReadNewestValid(&skipped, &start.resumed_from);
     for (const std::string& why : skipped) start.notes.push_back(absl::StrCat("skipped an invalid checkpoint: ", why));
@@ -137,13 +134,6 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
     if (ckpt->has_expert()) start.expert = ckpt->expert();
     start.resumed = true;
     start.resumed_version = ckpt->counters().policy_version();
-    absl::StatusOr<int> dropped =
-        TruncateMetricsCsv(absl::StrCat(run_dir, "/metrics.csv"), start.resumed_version);
-    if (!dropped.ok()) return dropped.status();
-    if (*dropped > 0) {
-      start.notes.push_back(absl::StrCat("metrics.csv: dropped ", *dropped, " row(s) after policy version ",
-                                         start.resumed_version, " (redone from the checkpoint)"));
-    }
   } else {
     if (has_checkpoint) {
       return absl::FailedPreconditionError(absl::StrCat(
@@ -158,10 +148,6 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
     for (int i = 0; i < train.num_envs(); ++i) {
       start.state.noise_rngs.emplace_back(ActionNoiseSeed(train.seed(), i));
     }
-    if (absl::Status s = WriteTextProtoFile(absl::StrCat(run_dir, "/", kRunConfigName), config);
-        !s.ok()) {
-      return s;
-    }
   }
   if (start.state.counters.phase() == proto::PHASE_IMITATION && !start.expert.has_value()) {
     absl::StatusOr<proto::ModelWeights> expert = ReadExpertModel(train.expert_checkpoint());
@@ -172,6 +158,22 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
     start.expert = *expert;
   }
   return start;
+}
+
+absl::Status CommitRunStart(const proto::RunConfig& config, const std::string& run_dir,
+                            const CheckpointStore& store, RunStart* start) {
+  if (!start->resumed) return WriteTextProtoFile(absl::StrCat(run_dir, "/", kRunConfigName), config);
+  if (const int removed = store.RemoveTemporaries(); removed > 0) {
+    start->notes.push_back(absl::StrCat("removed ", removed, " temporary file(s) of interrupted checkpoint writes"));
+  }
+  absl::StatusOr<int> dropped =
+      TruncateMetricsCsv(absl::StrCat(run_dir, "/metrics.csv"), start->resumed_version);
+  if (!dropped.ok()) return dropped.status();
+  if (*dropped > 0) {
+    start->notes.push_back(absl::StrCat("metrics.csv: dropped ", *dropped, " row(s) after policy version ",
+                                        start->resumed_version, " (redone from the checkpoint)"));
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace avdrl::rl

@@ -46,17 +46,25 @@ struct RunStart {
   std::vector<std::string> notes;
 };
 
-// Creates run_dir if needed and locks it (RunDirLock) before anything in it is read or written.
-// Fresh (resume false): FailedPrecondition if run_dir already holds a
-// checkpoint; resume: the newest valid checkpoint (latest.pb, else the numbered ones newest
-// first: CheckpointStore::ReadNewestValid), with metrics.csv cut back to its version; initial parameters, Adam, counters and RNGs from config.train().seed(); the config is
-// written to run_dir/config.pbtxt. Resume: NotFound without a checkpoint; InvalidArgument when the
-// config is not SameRun as the checkpoint's, the model spec or the number of envs differ. Either
-// way, an imitation phase without an expert in the checkpoint reads train.expert_checkpoint
-// (InvalidArgument naming it when unusable). `spec` is the one built from config.model().
+// Creates run_dir if needed and locks it (RunDirLock) before anything in it is read; writes
+// nothing else (CommitRunStart does, once the caller is ready to run). Fresh (resume false):
+// FailedPrecondition if run_dir already holds a checkpoint; initial parameters, Adam, counters and
+// RNGs from config.train().seed(). Resume: the newest valid checkpoint (latest.pb, else the
+// numbered ones newest first: CheckpointStore::ReadNewestValid); NotFound without a checkpoint;
+// InvalidArgument when the config is not SameRun as the checkpoint's, the model spec or the number
+// of envs differ. Either way, an imitation phase without an expert in the checkpoint reads
+// train.expert_checkpoint (InvalidArgument naming it when unusable). `spec` is the one built from
+// config.model().
 absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::ModelSpec& spec,
                                   const std::string& run_dir, const CheckpointStore& store,
                                   bool resume);
+
+// The run dir's first writes, after StartRun and whatever else must succeed before the run may
+// touch its dir (the learner binds its sockets first): a fresh run writes run_dir/config.pbtxt; a
+// resumed one removes the temporaries of interrupted checkpoint writes and cuts metrics.csv back
+// to the checkpoint's version, adding what it did to start->notes.
+absl::Status CommitRunStart(const proto::RunConfig& config, const std::string& run_dir,
+                            const CheckpointStore& store, RunStart* start);
 
 // Two configs describe the same run when they differ at most in train.total_env_steps,
 // checkpoint_every_updates, keep_checkpoints and the service sections (learner, actor).

@@ -119,6 +119,7 @@ absl::Status Training::Start() {
 
   absl::StatusOr<RunStart> start = StartRun(config_, spec_, options_.run_dir, store_, options_.resume);
   if (!start.ok()) return start.status();
+  if (absl::Status s = CommitRunStart(config_, options_.run_dir, store_, &*start); !s.ok()) return s;
   run_lock_ = std::move(start->lock);
   state_ = std::move(start->state);
   expert_ = std::move(start->expert);
