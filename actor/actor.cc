@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/nn/model_spec.h"
+#include "common/rl/config.h"
 #include "common/rl/seeds.h"
 #include "common/service/endpoint.h"
 #include "common/service/messages.h"
@@ -71,8 +72,22 @@ std::chrono::milliseconds Actor::RequestTimeout() const {
   return Ms(config_.actor().request_timeout_s());
 }
 
-absl::Status Actor::Configure(const proto::Welcome& welcome) {
+absl::Status Actor::Configure(const proto::Welcome& welcome, int requested_envs) {
   const proto::RunConfig& config = welcome.config();
+  // Nothing the learner sends is trusted blindly: its config must be one the trainer accepts, and
+  // the env range must lie in the run's slots and be no more than this actor asked for (a Welcome
+  // with 20,000,000 envs once grew an actor by 330 MB/s).
+  if (absl::Status s = rl::ValidateRunConfig(config); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("the learner's Welcome: ", s.message()));
+  }
+  const int64_t begin = welcome.env_begin(), count = welcome.num_envs();
+  if (count < 1 || (requested_envs > 0 && count > requested_envs) || begin < 0 ||
+      begin + count > config.train().num_envs()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "the learner's Welcome assigns envs [", begin, ", ", begin + count, ") but this actor asked for ",
+        requested_envs > 0 ? absl::StrCat(requested_envs) : std::string("any number"), " of the run's ",
+        config.train().num_envs()));
+  }
   absl::StatusOr<sim::SimParams> params = sim::SimParams::FromProto(config.sim());
   if (!params.ok()) return params.status();
   const int chunk_steps = config.learner().chunk_steps();
@@ -195,7 +210,8 @@ absl::Status Actor::Register(const std::atomic<bool>* stop) {
     proto::Envelope hello;
     proto::Hello* h = hello.mutable_hello();
     h->set_build_version("avdrl 0.1.0");
-    h->set_num_envs(num_envs_ > 0 ? num_envs_ : options_.num_envs);
+    const int requested_envs = num_envs_ > 0 ? num_envs_ : options_.num_envs;
+    h->set_num_envs(requested_envs);
     h->set_hostname(options_.hostname);
     h->set_pid(getpid());
     if (actor_id_ != 0) {
@@ -205,7 +221,7 @@ absl::Status Actor::Register(const std::atomic<bool>* stop) {
     }
     absl::StatusOr<proto::Envelope> rep = control_->Request(std::move(hello), RequestTimeout());
     if (rep.ok() && rep->has_welcome()) {
-      if (absl::Status s = Configure(rep->welcome()); !s.ok()) return s;
+      if (absl::Status s = Configure(rep->welcome(), requested_envs); !s.ok()) return s;
       if (absl::Status s = FetchWeights(); s.ok()) {
         ++registrations_;
         missed_heartbeats_ = 0;

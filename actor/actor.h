@@ -63,7 +63,9 @@ class Actor {
   struct Group;  // a contiguous group of env copies collected on one thread
 
   absl::Status Register(const std::atomic<bool>* stop);
-  absl::Status Configure(const proto::Welcome& welcome);
+  // InvalidArgument when the Welcome's config does not validate or its env range is not within
+  // the run's slots and at most requested_envs (0: any number).
+  absl::Status Configure(const proto::Welcome& welcome, int requested_envs);
   absl::Status ApplyWeights(const proto::PolicyWeights& w, bool force);
   absl::Status FetchWeights();
   void DrainBroadcasts();

@@ -137,15 +137,28 @@ void LearnerServer::PublishIfNew() {
   service::TrySend(*pub_, msg);
 }
 
+void LearnerServer::LogRejection(const std::string& line, const std::string& kind) {
+  int64_t suppressed = 0;
+  if (!log_limiter_.Allow(kind, Clock::now(), &suppressed)) return;
+  if (suppressed > 0) {
+    spdlog::warn("{} (and {} more of this kind not logged; the status and metrics count them all)",
+                 line, suppressed);
+  } else {
+    spdlog::warn("{}", line);
+  }
+}
+
 void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& body) {
   absl::StatusOr<proto::Envelope> req = service::ParseEnvelope(body.data(), body.size());
   const auto now = Clock::now();
   if (!req.ok()) {
     std::lock_guard<std::mutex> lock(state_->mu);
     const bool protocol = req.status().code() == absl::StatusCode::kFailedPrecondition;
-    state_->CountReject(protocol ? Reject::kProtocol : Reject::kParse);
-    spdlog::warn("control: rejected a message ({} bytes): {}", body.size(),
-                 std::string(req.status().message()));
+    const Reject r = protocol ? Reject::kProtocol : Reject::kParse;
+    state_->CountReject(r);
+    LogRejection(absl::StrCat("control: rejected a message (", body.size(), " bytes): ",
+                              req.status().message()),
+                 absl::StrCat("control:", service::RejectName(r)));
     if (protocol) {
       Reply(routing_id, service::MakeError(0, proto::Error::PROTOCOL_MISMATCH,
                                            std::string(req.status().message())));
@@ -237,10 +250,13 @@ void LearnerServer::HandleChunk(zmq::message_t& body) {
   ev.kind = LearnerEvent::kChunk;
   proto::TrajectoryChunk& c = ev.chunk;
   auto reject = [&](Reject r, const std::string& why) {
-    std::lock_guard<std::mutex> lock(state_->mu);
-    state_->CountReject(r);
-    spdlog::warn("trajectory: rejected a chunk from actor {} (seq {}): {}: {}", c.actor_id(),
-                 c.sequence(), service::RejectName(r), why);
+    {
+      std::lock_guard<std::mutex> lock(state_->mu);
+      state_->CountReject(r);
+    }
+    LogRejection(absl::StrCat("trajectory: rejected a chunk from actor ", c.actor_id(), " (seq ",
+                              c.sequence(), "): ", service::RejectName(r), ": ", why),
+                 absl::StrCat("trajectory:", service::RejectName(r)));
   };
   if (!c.ParseFromArray(body.data(), static_cast<int>(body.size()))) {
     reject(Reject::kParse, absl::StrCat("not a TrajectoryChunk (", body.size(), " bytes)"));
@@ -257,8 +273,9 @@ void LearnerServer::HandleChunk(zmq::message_t& body) {
   ActorInfo* a = state_->registry.FindMutable(c.actor_id());
   auto count = [&](Reject r, const std::string& why) {
     state_->CountReject(r);
-    spdlog::warn("trajectory: rejected a chunk from actor {} (seq {}): {}: {}", c.actor_id(),
-                 c.sequence(), service::RejectName(r), why);
+    LogRejection(absl::StrCat("trajectory: rejected a chunk from actor ", c.actor_id(), " (seq ",
+                              c.sequence(), "): ", service::RejectName(r), ": ", why),
+                 absl::StrCat("trajectory:", service::RejectName(r)));
   };
   if (a == nullptr) return count(Reject::kUnknownActor, "not registered (or expired)");
   a->last_seen = Clock::now();  // any data is a sign of life

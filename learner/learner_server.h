@@ -18,6 +18,7 @@
 #include "absl/status/status.h"
 #include "learner/learner_state.h"
 #include "proto/service.pb.h"
+#include "common/service/log_limiter.h"
 #include "zmq.hpp"
 
 namespace avdrl::learner {
@@ -81,6 +82,10 @@ class LearnerServer {
   LearnerState* state_;
   ServerOptions options_;
   std::unique_ptr<zmq::socket_t> pull_, pub_, router_;
+  // Rejections are logged at most 5 per kind (channel and reason) per 10 s: a flood of bad frames
+  // costs the log a few lines, the counts stay exact. Network thread only.
+  service::LogLimiter log_limiter_{5, std::chrono::seconds(10)};
+  void LogRejection(const std::string& line, const std::string& kind);
   int trajectory_port_ = 0, weights_port_ = 0, control_port_ = 0;
   uint64_t published_seq_ = 0;
   std::atomic<bool> stop_{false};

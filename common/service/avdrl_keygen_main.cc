@@ -20,6 +20,10 @@ int main(int argc, char** argv) {
   app.add_flag("--force", force, "overwrite existing files");
   app.add_flag("--print-public", print, "also print the public key (Z85) on stdout");
   CLI11_PARSE(app, argc, argv);
+  if (absl::Status s = avdrl::service::ValidateKeyPrefix(prefix); !s.ok()) {
+    std::cerr << "avdrl-keygen: error: " << s.message() << "\n";
+    return 2;
+  }
 
   absl::StatusOr<avdrl::service::CurveKeyPair> keys = avdrl::service::GenerateCurveKeyPair();
   if (!keys.ok()) {

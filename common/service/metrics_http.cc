@@ -106,7 +106,7 @@ absl::StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(Opti
   const std::vector<std::string> civet = {
       "listening_ports", absl::StrCat(bind->host, ":", bind->port),
       "num_threads", std::to_string(std::max(1, options.threads)),
-      "request_timeout_ms", "10000",
+      "request_timeout_ms", std::to_string(std::max(100, options.request_timeout_ms)),
       "enable_keep_alive", "no",
   };
   try {

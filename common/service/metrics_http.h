@@ -47,7 +47,11 @@ class MetricsHttpServer {
     std::vector<std::shared_ptr<const prometheus::Collectable>> collectables;
     std::function<HealthCheck()> health;  // null: always healthy
     std::function<HealthCheck()> ready;   // null: always ready
-    int threads = 2;                      // civetweb worker threads
+    // civetweb worker threads. A connection that sends no request holds one for up to
+    // request_timeout_ms, so a few idle clients must not use them all (a liveness probe that
+    // cannot get through would restart a healthy learner).
+    int threads = 8;
+    int request_timeout_ms = 2000;
   };
 
   // Binds and starts serving. InvalidArgument for a bad bind, Unavailable when the address cannot

@@ -157,7 +157,17 @@ absl::Status ValidateZ85Key(const std::string& z85, const std::string& what) {
   return absl::OkStatus();
 }
 
+absl::Status ValidateKeyPrefix(const std::string& prefix) {
+  const std::string name = std::filesystem::path(prefix).filename().string();
+  if (name.empty() || name == "." || name == "..") {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "key prefix '", prefix, "' names no file: give a path without extension, e.g. keys/learner"));
+  }
+  return absl::OkStatus();
+}
+
 absl::Status WriteKeyFiles(const CurveKeyPair& keys, const std::string& prefix, bool overwrite) {
+  if (absl::Status s = ValidateKeyPrefix(prefix); !s.ok()) return s;
   if (absl::Status s = ValidateZ85Key(keys.public_key, "public key"); !s.ok()) return s;
   if (absl::Status s = ValidateZ85Key(keys.secret_key, "secret key"); !s.ok()) return s;
   const std::string key_path = prefix + ".key", pub_path = prefix + ".pub";
@@ -210,10 +220,20 @@ absl::StatusOr<CurveKeyPair> ReadKeyPairFile(const std::string& path) {
         absl::StrCat("'", path, "': its public-key does not belong to its secret-key"));
   }
   keys.public_key = pub;
+  // As ssh does with private keys: a secret key others can read or anyone else can write is
+  // refused. Group read is allowed only on a file this process does not own: a secret mounted by
+  // the platform (Kubernetes mounts Secrets root-owned, readable through the pod's fsGroup).
   struct stat st{};
-  if (stat(path.c_str(), &st) == 0 && (st.st_mode & 0007) != 0) {
-    spdlog::warn("the secret key file '{}' is readable by other users (mode {:o}); chmod 600 it",
-                 path, st.st_mode & 0777);
+  if (stat(path.c_str(), &st) != 0) {
+    return absl::NotFoundError(absl::StrCat("cannot stat '", path, "': ", std::strerror(errno)));
+  }
+  const unsigned mode = st.st_mode & 0777;
+  const bool others = (mode & 0007) != 0, writable = (mode & 0022) != 0;
+  const bool group_read = (mode & 0040) != 0 && st.st_uid == geteuid();
+  if (others || writable || group_read) {
+    return absl::PermissionDeniedError(absl::StrFormat(
+        "the secret key file '%s' has mode %04o: %s can %s it; chmod 600 it", path, mode,
+        others ? "other users" : "its group", writable ? "write" : "read"));
   }
   return keys;
 }

@@ -53,8 +53,13 @@ absl::StatusOr<CurveKeyPair> GenerateCurveKeyPair();
 // the key in the message.
 absl::Status ValidateZ85Key(const std::string& z85, const std::string& what);
 
+// InvalidArgument unless `prefix` names a file (not "", not a folder such as "keys/" or ".."):
+// avdrl-keygen "" once wrote ".key" and ".pub".
+absl::Status ValidateKeyPrefix(const std::string& prefix);
+
 // Writes `<prefix>.key` (both keys, mode 0600) and `<prefix>.pub` (the public key), each atomically.
-// Fails (AlreadyExists) rather than overwrite an existing key unless `overwrite`.
+// Fails (AlreadyExists) rather than overwrite an existing key unless `overwrite`;
+// ValidateKeyPrefix's error for a bad prefix.
 absl::Status WriteKeyFiles(const CurveKeyPair& keys, const std::string& prefix, bool overwrite = false);
 
 // Reads a key pair file (`NAME.key`). NotFound / InvalidArgument naming the file and what is wrong

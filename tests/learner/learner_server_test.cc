@@ -2,11 +2,15 @@
 // weights, status, chunk validation and rejection counting, expiry and back-pressure.
 #include "learner/learner_server.h"
 
+#include <algorithm>
+#include <sstream>
 #include <thread>
 
 #include "common/service/control_client.h"
 #include "common/service/endpoint.h"
 #include "gtest/gtest.h"
+#include "spdlog/sinks/ostream_sink.h"
+#include "spdlog/spdlog.h"
 
 namespace avdrl::learner {
 namespace {
@@ -312,6 +316,29 @@ TEST_F(LearnerServerTest, SequenceJumpsAreRejectedAndTheActorCarriesOn) {
   EXPECT_EQ(Rejected(service::Reject::kDuplicate), 1);
   EXPECT_EQ(Rejected(service::Reject::kSequenceJump), 3);
   EXPECT_EQ(state_->events.back().chunk.sequence(), 2 + service::kMaxSequenceStep);
+}
+
+// 2,000 garbage frames once added 517 KB to learner.log. Rejections are counted exactly and logged
+// at most a few per kind per window, the next line saying how many were left out.
+TEST_F(LearnerServerTest, RejectionsAreCountedExactlyButLoggedAtABoundedRate) {
+  std::ostringstream captured;
+  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(captured);
+  auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(std::make_shared<spdlog::logger>("capture", sink));
+  constexpr int kFrames = 2000;
+  for (int i = 0; i < kFrames; ++i) PushRaw(zmq::message_t(std::string("garbage")));
+  zmq::socket_t dealer(ctx_, zmq::socket_type::dealer);
+  service::SetLinger(dealer, 0ms);
+  dealer.connect("tcp://127.0.0.1:" + std::to_string(server_->control_port()));
+  for (int i = 0; i < 300; ++i) dealer.send(zmq::message_t(std::string("not an envelope")), zmq::send_flags::none);
+  const bool all = WaitFor([&] { return Rejected(service::Reject::kParse) == kFrames + 300; });
+  spdlog::set_default_logger(previous);
+  ASSERT_TRUE(all) << "parse rejections counted: " << Rejected(service::Reject::kParse);
+  const std::string log = captured.str();
+  const int lines = static_cast<int>(std::count(log.begin(), log.end(), '\n'));
+  EXPECT_LE(lines, 10) << log.substr(0, 2000);  // 5 per kind (trajectory parse, control parse)
+  EXPECT_GE(lines, 2) << log;
+  EXPECT_LT(log.size(), 4000u);
 }
 
 TEST_F(LearnerServerTest, OversizedMessagesAreRefusedByTheSocket) {

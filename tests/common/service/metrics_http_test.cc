@@ -1,4 +1,13 @@
 // The metrics/health HTTP server, scraped with libcurl.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
+#include <vector>
+
 #include "common/service/metrics_http.h"
 
 #include <atomic>
@@ -79,6 +88,30 @@ TEST(MetricsHttpServerTest, ServesMetricsHealthAndReadiness) {
   EXPECT_EQ(r.code, 503);
   EXPECT_THAT(r.body, HasSubstr("stuck for 700 s"));
   EXPECT_EQ(HttpGet(url + "/nothing-here").code, 404);
+}
+
+// Idle connections (opened, no request) once took both of civetweb's workers, so /healthz timed
+// out and a liveness probe would have restarted a healthy learner.
+TEST(MetricsHttpServerTest, IdleConnectionsDoNotStarveHealthChecks) {
+  MetricsHttpServer::Options o;
+  o.bind = "127.0.0.1:0";
+  absl::StatusOr<std::unique_ptr<MetricsHttpServer>> s = MetricsHttpServer::Start(o);
+  ASSERT_TRUE(s.ok()) << s.status();
+  std::vector<int> idle;
+  for (int i = 0; i < 5; ++i) {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    ASSERT_GE(fd, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<uint16_t>((*s)->port()));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+    idle.push_back(fd);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the workers pick them up
+  const testing::HttpResponse r = HttpGet((*s)->Url() + kHealthPath, /*timeout_ms=*/1000);
+  EXPECT_EQ(r.code, 200) << r.error;
+  for (int fd : idle) close(fd);
 }
 
 TEST(MetricsHttpServerTest, ABusyPortIsUnavailable) {

@@ -10,12 +10,14 @@
 #include "absl/strings/str_cat.h"
 #include "common/service/endpoint.h"
 #include "gmock/gmock.h"
+#include "absl/strings/str_format.h"
 #include "gtest/gtest.h"
 
 namespace avdrl::service {
 namespace {
 
 using namespace std::chrono_literals;
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 
 template <typename F>
@@ -103,6 +105,34 @@ TEST_F(SecurityTest, KeyFileErrorsAreSpecific) {
   absl::StatusOr<CurveKeyPair> mixed = ReadKeyPairFile(Path("mixed.key"));
   EXPECT_EQ(mixed.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(mixed.status().message()), HasSubstr("does not belong"));
+}
+
+// A secret key file that its group or other users can read (or anyone else can write) is refused,
+// naming the mode; it once only warned.
+TEST_F(SecurityTest, SecretKeyFilesOthersCanReadAreRefused) {
+  ASSERT_TRUE(WriteKeyFiles(Keys(), Path("k")).ok());
+  const std::string key = Path("k.key");
+  for (const unsigned mode : {0640u, 0644u, 0604u, 0620u, 0660u, 0666u}) {
+    std::filesystem::permissions(key, std::filesystem::perms(mode));
+    absl::StatusOr<CurveKeyPair> r = ReadKeyPairFile(key);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kPermissionDenied) << std::oct << mode;
+    EXPECT_THAT(std::string(r.status().message()),
+                AllOf(HasSubstr(absl::StrFormat("mode %04o", mode)), HasSubstr("chmod 600")));
+  }
+  for (const unsigned mode : {0600u, 0400u}) {
+    std::filesystem::permissions(key, std::filesystem::perms(mode));
+    EXPECT_TRUE(ReadKeyPairFile(key).ok()) << std::oct << mode;
+  }
+}
+
+TEST_F(SecurityTest, AKeyPrefixMustNameAFile) {
+  for (const std::string& prefix : std::vector<std::string>{"", Path("") + "/", Path("."), Path("..")}) {
+    const absl::Status s = WriteKeyFiles(Keys(), prefix);
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << "'" << prefix << "'";
+    EXPECT_THAT(std::string(s.message()), HasSubstr("names no file")) << prefix;
+  }
+  EXPECT_FALSE(std::filesystem::exists(".key"));
+  EXPECT_TRUE(ValidateKeyPrefix(Path("keys/learner")).ok());
 }
 
 TEST_F(SecurityTest, AllowListFromAFolderOrAFile) {
