@@ -1,4 +1,5 @@
 #include "learner/learner.h"
+#include "learner/chunk_placement.h"
 
 #include <algorithm>
 #include <chrono>
@@ -374,36 +375,6 @@ bool Learner::BatchComplete() const {
   return true;
 }
 
-namespace {
-
-// Copies chunk `c` into columns [col, col + E) and steps [t0, t0 + T) of `b`.
-void Place(const proto::TrajectoryChunk& c, int t0, int col, bool imitation, rl::RolloutBatch* b) {
-  const int e_n = c.num_envs(), n = b->num_envs;
-  for (int t = 0; t < c.num_steps(); ++t) {
-    for (int e = 0; e < e_n; ++e) {
-      const int64_t src = static_cast<int64_t>(t) * e_n + e;
-      const int64_t dst = static_cast<int64_t>(t0 + t) * n + col + e;
-      std::copy_n(c.observations().data() + src * rl::kObsSize, rl::kObsSize,
-                  &b->observations[dst * rl::kObsSize]);
-      std::copy_n(c.actions().data() + src * rl::kActionDim, rl::kActionDim,
-                  &b->actions[dst * rl::kActionDim]);
-      b->log_probs[dst] = c.log_probs(static_cast<int>(src));
-      b->values[dst] = c.values(static_cast<int>(src));
-      b->rewards[dst] = c.rewards(static_cast<int>(src));
-      b->terminated[dst] = static_cast<uint8_t>(c.terminated()[src]);
-      b->truncated[dst] = static_cast<uint8_t>(c.truncated()[src]);
-      b->final_values[dst] = c.truncation_values(static_cast<int>(src));
-      if (imitation) {
-        b->expert_means[dst * 2] = c.expert_means(static_cast<int>(src * 2));
-        b->expert_means[dst * 2 + 1] = c.expert_means(static_cast<int>(src * 2 + 1));
-        b->expert_values[dst] = c.expert_values(static_cast<int>(src));
-      }
-    }
-  }
-}
-
-}  // namespace
-
 void Learner::Assemble() {
   const bool imitation = train_state_.counters.phase() == proto::PHASE_IMITATION;
   const int64_t version = train_state_.counters.policy_version();
@@ -423,7 +394,7 @@ void Learner::Assemble() {
     for (const Share* s : order) {
       for (int k = 0; k < chunks_per_batch_; ++k) {
         const proto::TrajectoryChunk& c = *s->chunks[k];
-        Place(c, k * steps, col, imitation, &batch_);
+        PlaceChunk(c, k * steps, col, imitation, &batch_);
         batch_lags_.push_back(version - c.policy_version());
         for (const auto& ep : c.episodes()) episodes_.push_back(ep);
       }
@@ -458,7 +429,7 @@ void Learner::Assemble() {
     batch_.Resize(steps, envs, imitation);
     int col = 0;
     for (const auto& c : used) {
-      Place(c, 0, col, imitation, &batch_);
+      PlaceChunk(c, 0, col, imitation, &batch_);
       for (int e = 0; e < c.num_envs(); ++e) batch_.last_values[col + e] = c.last_values(e);
       col += c.num_envs();
       batch_lags_.push_back(version - c.policy_version());

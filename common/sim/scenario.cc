@@ -40,9 +40,17 @@ absl::StatusOr<Traffic> TrafficFromScenario(const SimParams& p, const proto::Sce
                            sv.target_speed_mps(), sv.idm_delta(), sv.lane_change_timer_s()};
     const char* names[] = {"x_m", "y_m", "heading_rad", "speed_mps", "target_speed_mps",
                            "idm_delta", "lane_change_timer_s"};
+    // Finite and within bounds no scene comes near (the fuzzer's y_m = 4.7e120 once overflowed a
+    // lane index): positions within 1e6 m, angles within 1e3 rad, speeds within 1e3 m/s, the IDM
+    // exponent and lane-change timer within 1e3.
+    const double bounds[] = {1e6, 1e6, 1e3, 1e3, 1e3, 1e3, 1e3};
     for (int k = 0; k < 7; ++k) {
       if (!std::isfinite(nums[k])) {
         return absl::InvalidArgumentError(absl::StrCat(where, ": ", names[k], " is not finite"));
+      }
+      if (std::abs(nums[k]) > bounds[k]) {
+        return absl::InvalidArgumentError(absl::StrCat(where, ": ", names[k], " = ", nums[k],
+                                                       " is beyond +-", bounds[k]));
       }
     }
     if (sv.has_target_lane() && (sv.target_lane() < 0 || sv.target_lane() >= p.lanes_count)) {

@@ -237,8 +237,10 @@ void Traffic::Reindex() {
     const Vehicle& v = vehicles_[i];
     if (!(-kLaneEndMarginM <= v.x_m && v.x_m < road_length_m_ + kLaneEndMarginM)) continue;
     // Only lanes whose centre is within `half` of y can accept the vehicle.
-    int k_lo = static_cast<int>(std::ceil((v.y_m - half) / lane_width_m_)) - 1;
-    int k_hi = static_cast<int>(std::floor((v.y_m + half) / lane_width_m_)) + 1;
+    // Clamped before the conversion to int, so that no y overflows it.
+    const double lanes = static_cast<double>(n_lanes);
+    int k_lo = static_cast<int>(std::clamp(std::ceil((v.y_m - half) / lane_width_m_), -1.0, lanes)) - 1;
+    int k_hi = static_cast<int>(std::clamp(std::floor((v.y_m + half) / lane_width_m_), -1.0, lanes)) + 1;
     k_lo = std::max(k_lo, 0);
     k_hi = std::min(k_hi, n_lanes - 1);
     for (int k = k_lo; k <= k_hi; ++k) {

@@ -148,6 +148,15 @@ TEST(Replay, RejectsBadScenarios) {
               HasSubstr("target_lane 9 is not a lane"));
   EXPECT_THAT(TrafficFromScenario(p, parse("vehicles { role: EGO x_m: inf }")).status().message(),
               HasSubstr("x_m is not finite"));
+  // Found by fuzz/fuzz_scenario: a finite but huge y once overflowed a lane index (UB).
+  EXPECT_THAT(TrafficFromScenario(p, parse("vehicles { role: EGO y_m: 4.6e120 speed_mps: 50 }"))
+                  .status()
+                  .message(),
+              HasSubstr("y_m = 4.6e+120 is beyond +-1e+06"));
+  EXPECT_THAT(TrafficFromScenario(p, parse("vehicles { role: EGO } vehicles { speed_mps: -2e3 }"))
+                  .status()
+                  .message(),
+              HasSubstr("scenario vehicle 1: speed_mps"));
   proto::Scenario s;
   const absl::Status st = ParseTextProto("lanes_count: 3 bogus: 1", "s.pbtxt", &s);
   EXPECT_THAT(st.message(), HasSubstr("s.pbtxt"));
