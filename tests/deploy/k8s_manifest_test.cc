@@ -314,6 +314,7 @@ TEST_F(K8sManifestTest, TheSecretScriptWritesTheKeysThePodsMount) {
   }
   // The keys decode to a pair the learner and the actors can use.
   testing::WriteText(keys + "/decoded.key", data["learner.key"]);
+  std::filesystem::permissions(keys + "/decoded.key", std::filesystem::perms(0600));  // a secret key
   absl::StatusOr<service::CurveKeyPair> learner_keys = service::ReadKeyPairFile(keys + "/decoded.key");
   ASSERT_TRUE(learner_keys.ok()) << learner_keys.status();
   testing::WriteText(keys + "/decoded.pub", data["learner.pub"]);
