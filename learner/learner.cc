@@ -451,8 +451,12 @@ absl::Status Learner::Train() {
   const proto::TrainConfig& train = config_.train();
   steps_accepted_ += batch_.size();
   if (train_state_.counters.phase() == proto::PHASE_IMITATION) {
-    const rl::ImitationStats st =
-        imitation_->Update(batch_, &train_state_.params, &train_state_.adam, &train_state_.learner_rng);
+    const rl::ImitationStats st = rl::UpdateWithObsNormalizer(
+        train_state_.obs_normalizer ? &*train_state_.obs_normalizer : nullptr, spec_, &batch_,
+        &train_state_.params, [&] {
+          return imitation_->Update(batch_, &train_state_.params, &train_state_.adam,
+                                    &train_state_.learner_rng);
+        });
     if (st.skipped_steps > 0) {
       log_->warn("update of version {}: {} minibatch step(s) skipped: non-finite loss or gradient (a poisoned batch?)",
                  train_state_.counters.policy_version(), st.skipped_steps);
@@ -469,8 +473,12 @@ absl::Status Learner::Train() {
     train_state_.counters.set_env_steps(train_state_.counters.env_steps() + batch_.size());
     const double lr = rl::PpoLearningRate(ppo_->options(), train_state_.counters.env_steps(),
                                           train.total_env_steps());
-    const rl::PpoStats st =
-        ppo_->Update(batch_, lr, &train_state_.params, &train_state_.adam, &train_state_.learner_rng);
+    const rl::PpoStats st = rl::UpdateWithObsNormalizer(
+        train_state_.obs_normalizer ? &*train_state_.obs_normalizer : nullptr, spec_, &batch_,
+        &train_state_.params, [&] {
+          return ppo_->Update(batch_, lr, &train_state_.params, &train_state_.adam,
+                              &train_state_.learner_rng);
+        });
     if (st.skipped_steps > 0) {
       log_->warn("update of version {}: {} minibatch step(s) skipped: non-finite loss or gradient (a poisoned batch?)",
                  train_state_.counters.policy_version(), st.skipped_steps);
@@ -486,7 +494,8 @@ absl::Status Learner::Train() {
     row["grad_norm"] = st.grad_norm;
     row["first_ratio_deviation"] = st.first_minibatch_max_abs_ratio_deviation;
     row["early_stopped"] = st.early_stopped ? 1 : 0;
-    if (sync_ && st.first_minibatch_max_abs_ratio_deviation != 0) {
+    if (sync_ && st.first_minibatch_max_abs_ratio_deviation >
+                     (train_state_.obs_normalizer ? rl::ObsNormalizer::kRatioTolerance : 0.0)) {
       log_->warn("first minibatch ratio deviates from 1 by {} (the batch is not on-policy)",
                  st.first_minibatch_max_abs_ratio_deviation);
     }

@@ -21,6 +21,7 @@ avdrl_add_library(avdrl_rl
     gae.cc
     imitation.cc
     minibatch_gradient.cc
+    obs_normalizer.cc
     parallel.cc
     ppo.cc
     rollout.cc

@@ -78,6 +78,7 @@ proto::Checkpoint MakeCheckpoint(const proto::RunConfig& config, const proto::Mo
   c.mutable_rng()->set_learner(state.learner_rng.SaveState());
   for (const sim::Rng& r : state.noise_rngs) c.mutable_rng()->add_action_noise(r.SaveState());
   if (expert != nullptr) *c.mutable_expert() = *expert;
+  if (state.obs_normalizer.has_value()) *c.mutable_obs_normalizer() = state.obs_normalizer->ToProto();
   return c;
 }
 
@@ -127,6 +128,10 @@ absl::Status ValidateCheckpoint(const proto::Checkpoint& c) {
       return s;
     }
   }
+  if (c.has_obs_normalizer()) {
+    ObsNormalizer n;
+    if (absl::Status s = ObsNormalizer::FromProto(c.obs_normalizer(), &n); !s.ok()) return s;
+  }
   return absl::OkStatus();
 }
 
@@ -142,6 +147,10 @@ TrainingState RestoreTrainingState(const proto::Checkpoint& c, const nn::AdamOpt
   for (const std::string& state : c.rng().action_noise()) {
     s.noise_rngs.emplace_back();
     s.noise_rngs.back().LoadState(state);
+  }
+  if (c.has_obs_normalizer()) {
+    s.obs_normalizer.emplace();
+    (void)ObsNormalizer::FromProto(c.obs_normalizer(), &*s.obs_normalizer);  // validated
   }
   return s;
 }

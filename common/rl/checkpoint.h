@@ -4,12 +4,14 @@
 #define AVDRL_COMMON_RL_CHECKPOINT_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/nn/adam.h"
+#include "common/rl/obs_normalizer.h"
 #include "common/sim/rng.h"
 #include "proto/checkpoint.pb.h"
 
@@ -24,6 +26,8 @@ struct TrainingState {
   proto::TrainingCounters counters;
   sim::Rng learner_rng;
   std::vector<sim::Rng> noise_rngs;  // one per env copy
+  // With train.normalize_observations: the observation statistics (params are folded with them).
+  std::optional<ObsNormalizer> obs_normalizer;
 };
 
 proto::Checkpoint MakeCheckpoint(const proto::RunConfig& config, const proto::ModelSpec& spec,

@@ -141,6 +141,7 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
           "); pass --resume to continue it or choose another --run-dir"));
     }
     start.state.params = nn::InitialParameters(spec, InitSeed(train.seed()));
+    if (train.normalize_observations()) start.state.obs_normalizer.emplace();
     const bool imitation = train.imitation_env_steps() > 0;
     start.state.adam = nn::Adam(spec.parameter_count(), imitation ? imitation_adam : ppo_adam);
     start.state.counters.set_phase(imitation ? proto::PHASE_IMITATION : proto::PHASE_PPO);

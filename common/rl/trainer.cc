@@ -231,7 +231,9 @@ absl::Status Training::ImitationStage() {
                        config_.imitation().deterministic_actions(), &state_.noise_rngs,
                        train.steps_per_env(), &batch_, &finished_);
     const Clock::time_point t1 = Clock::now();
-    const ImitationStats stats = updater.Update(batch_, &state_.params, &state_.adam, &state_.learner_rng);
+    const ImitationStats stats = UpdateWithObsNormalizer(
+        state_.obs_normalizer ? &*state_.obs_normalizer : nullptr, spec_, &batch_, &state_.params,
+        [&] { return updater.Update(batch_, &state_.params, &state_.adam, &state_.learner_rng); });
     if (stats.skipped_steps > 0) {
       log_->warn("update of version {}: {} minibatch step(s) skipped: non-finite loss or gradient",
                  state_.counters.policy_version(), stats.skipped_steps);
@@ -285,7 +287,9 @@ absl::Status Training::PpoStage() {
     const Clock::time_point t1 = Clock::now();
     state_.counters.set_env_steps(state_.counters.env_steps() + batch_.size());
     const double lr = PpoLearningRate(options, state_.counters.env_steps(), train.total_env_steps());
-    const PpoStats stats = updater.Update(batch_, lr, &state_.params, &state_.adam, &state_.learner_rng);
+    const PpoStats stats = UpdateWithObsNormalizer(
+        state_.obs_normalizer ? &*state_.obs_normalizer : nullptr, spec_, &batch_, &state_.params,
+        [&] { return updater.Update(batch_, lr, &state_.params, &state_.adam, &state_.learner_rng); });
     if (stats.skipped_steps > 0) {
       log_->warn("update of version {}: {} minibatch step(s) skipped: non-finite loss or gradient",
                  state_.counters.policy_version(), stats.skipped_steps);
@@ -321,7 +325,8 @@ absl::Status Training::PpoStage() {
         row.ep_return_mean100, row.ep_length_mean100, row.crash_rate100, row.offroad_rate100,
         stats.policy_loss, stats.value_loss, stats.entropy, stats.approx_kl, stats.clip_fraction,
         stats.explained_variance, row.steps_per_s, row.collect_s, row.update_s, eta_s);
-    if (stats.first_minibatch_max_abs_ratio_deviation != 0) {
+    if (stats.first_minibatch_max_abs_ratio_deviation >
+        (state_.obs_normalizer ? ObsNormalizer::kRatioTolerance : 0.0)) {
       log_->warn("first minibatch ratio deviates from 1 by {} (the batch is not on-policy)",
                  stats.first_minibatch_max_abs_ratio_deviation);
     }

@@ -221,6 +221,33 @@ TEST_F(ServiceTest, SynchronousRunIsReproducibleAndEqualsAvdrlTrain) {
   EXPECT_TRUE(init.ok() || init.status().code() == absl::StatusCode::kNotFound);
 }
 
+// With observation normalisation the learner and avdrl-train go through the same update
+// (rl::UpdateWithObsNormalizer): still bit-identical, statistics included.
+TEST_F(ServiceTest, ObservationNormalisationThroughTheServiceEqualsAvdrlTrain) {
+  const std::string config = WriteConfig(
+      "n", "seed: 6 num_envs: 4 steps_per_env: 32 total_env_steps: 512 normalize_observations: true");
+  Process learner = Learner(config, "n");
+  Process a1 = Actor(2, "n.actor1");
+  Process a2 = Actor(2, "n.actor2");
+  ASSERT_EQ(learner.Wait(60s), 0) << learner.Log();
+  EXPECT_EQ(a1.Wait(10s), 0) << a1.Log();
+  EXPECT_EQ(a2.Wait(10s), 0) << a2.Log();
+  absl::StatusOr<proto::RunConfig> rc = rl::LoadRunConfig(config);
+  ASSERT_TRUE(rc.ok()) << rc.status();
+  rl::TrainerOptions opts;
+  opts.run_dir = absl::StrCat(dir_, "/n_train");
+  auto log = std::make_shared<spdlog::logger>("t", std::make_shared<spdlog::sinks::null_sink_mt>());
+  ASSERT_TRUE(rl::RunTraining(*rc, opts, log).ok());
+  const std::vector<float> service = FinalParams("n");
+  ASSERT_FALSE(service.empty());
+  EXPECT_EQ(service, FinalParams("n_train"));
+  absl::StatusOr<proto::Checkpoint> s = rl::ReadCheckpoint(absl::StrCat(dir_, "/n/checkpoints/latest.pb"));
+  absl::StatusOr<proto::Checkpoint> t = rl::ReadCheckpoint(absl::StrCat(dir_, "/n_train/checkpoints/latest.pb"));
+  ASSERT_TRUE(s.ok() && t.ok());
+  ASSERT_TRUE(s->has_obs_normalizer());
+  EXPECT_EQ(s->obs_normalizer().SerializeAsString(), t->obs_normalizer().SerializeAsString());
+}
+
 TEST_F(ServiceTest, ImitationThenPpoMatchesAvdrlTrain) {
   // An expert: a briefly trained MLP baseline.
   const std::string expert_config =

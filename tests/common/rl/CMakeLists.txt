@@ -6,6 +6,7 @@ avdrl_add_test(avdrl_rl_test
     gae_test.cc
     imitation_test.cc
     parallel_test.cc
+    obs_normalizer_test.cc
     ppo_test.cc
     trainer_test.cc
   DEPS avdrl_rl

@@ -1,5 +1,6 @@
 #include "common/rl/trainer.h"
 
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
 #include <chrono>
@@ -133,6 +134,52 @@ TEST(TrainerTest, ResumeContinuesAndGuardsTheRunDir) {
   EXPECT_EQ(after.counters().env_steps(), 384);
   EXPECT_EQ(after.adam().step(), before.adam().step() + 2 * 2 * 2);
   EXPECT_EQ(MetricsRows(dir), 6);
+}
+
+// With observation normalisation: the same seed gives the same weights and statistics; a resume
+// carries the statistics on (a resumed run is reproducible, though not bit-identical to an
+// uninterrupted one: its episodes restart) and the checkpoint's parameters are the folded ones: the
+// first-minibatch ratio of every update stays within ObsNormalizer::kRatioTolerance of 1, so
+// actors acting with them on raw observations are on-policy.
+TEST(TrainerTest, ObservationNormalisationIsReproducibleResumableAndOnPolicy) {
+  proto::RunConfig c = SmallConfig();
+  c.mutable_train()->set_normalize_observations(true);
+  const std::string a = RunDir("norm_a"), a2 = RunDir("norm_a2");
+  ASSERT_TRUE(Train(c, a, false).ok());
+  ASSERT_TRUE(Train(c, a2, false).ok());
+  const proto::Checkpoint full = Latest(a);
+  ASSERT_TRUE(full.has_obs_normalizer());
+  EXPECT_EQ(full.obs_normalizer().ego_count(), 256);  // every observation trained on
+  EXPECT_EQ(Latest(a2).SerializeAsString(), full.SerializeAsString());
+  // Stop halfway and resume to the end, twice: the statistics carry on through the checkpoint
+  // (all 256 observations counted) and the two resumed runs agree bit for bit.
+  proto::RunConfig half = c;
+  half.mutable_train()->set_total_env_steps(128);
+  std::string resumed_bytes;
+  for (const char* name : {"norm_b", "norm_c"}) {
+    const std::string dir = RunDir(name);
+    ASSERT_TRUE(Train(half, dir, false).ok());
+    EXPECT_EQ(Latest(dir).obs_normalizer().ego_count(), 128);
+    ASSERT_TRUE(Train(c, dir, true).ok());
+    const proto::Checkpoint resumed = Latest(dir);
+    EXPECT_EQ(resumed.obs_normalizer().ego_count(), 256);
+    if (resumed_bytes.empty()) {
+      resumed_bytes = resumed.SerializeAsString();
+    } else {
+      EXPECT_EQ(resumed.SerializeAsString(), resumed_bytes);
+    }
+  }
+  // Without normalisation the same seed trains other weights (the option is not a no-op).
+  proto::RunConfig plain = SmallConfig();
+  const std::string p = RunDir("norm_plain");
+  ASSERT_TRUE(Train(plain, p, false).ok());
+  EXPECT_FALSE(Latest(p).has_obs_normalizer());
+  EXPECT_FALSE(std::equal(full.parameters().begin(), full.parameters().end(), Latest(p).parameters().begin()));
+  absl::StatusOr<CsvTable> m = ReadNumericCsv(a + "/metrics.csv", true);
+  ASSERT_TRUE(m.ok()) << m.status();
+  const auto col = std::find(m->header.begin(), m->header.end(), "first_ratio_deviation") - m->header.begin();
+  ASSERT_LT(col, static_cast<long>(m->header.size()));
+  for (const auto& row : m->rows) EXPECT_LE(row[col], ObsNormalizer::kRatioTolerance);
 }
 
 // A resume after a crash: latest.pb corrupt (resume falls back to the newest valid numbered
