@@ -372,16 +372,7 @@ CurveServer::Counts CurveServer::counts() const {
 
 bool CurveServer::ShouldLog(const std::string& key) {
   // REQUIRES: mu_ held.
-  const auto now = Clock::now();
-  for (auto& [k, t] : last_logged_) {
-    if (k != key) continue;
-    if (now - t < options_.log_interval) return false;
-    t = now;
-    return true;
-  }
-  if (last_logged_.size() > 1024) last_logged_.erase(last_logged_.begin());  // bounded
-  last_logged_.emplace_back(key, now);
-  return true;
+  return log_limiter_.Allow(key, Clock::now());
 }
 
 void CurveServer::HandleZap() {

@@ -28,6 +28,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "common/service/log_limiter.h"
 #include "zmq.hpp"
 
 namespace avdrl::service {
@@ -138,7 +139,7 @@ class CurveServer {
   mutable std::mutex mu_;
   // Guarded by mu_:
   std::vector<std::unique_ptr<zmq::socket_t>> new_monitors_;  // handed to the thread
-  std::vector<std::pair<std::string, std::chrono::steady_clock::time_point>> last_logged_;
+  LogLimiter log_limiter_{1, options_.log_interval};  // one line per kind per log_interval
   Counts counts_;
   int next_monitor_ = 0;
 };
