@@ -19,5 +19,5 @@ avdrl_add_library(avdrl_sim
 
 avdrl_add_executable(avdrl-sim
   SOURCES avdrl_sim_main.cc
-  DEPS avdrl_sim avdrl_util CLI11::CLI11 Threads::Threads
+  DEPS avdrl_sim avdrl_rl avdrl_nn avdrl_util CLI11::CLI11 Threads::Threads
 )

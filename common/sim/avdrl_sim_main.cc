@@ -4,11 +4,16 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/nn/gaussian.h"
+#include "common/nn/model_spec.h"
+#include "common/nn/policy_net.h"
+#include "common/rl/checkpoint.h"
 #include "common/sim/env.h"
 #include "common/sim/replay.h"
 #include "common/sim/scripted_policy.h"
@@ -46,9 +51,39 @@ int RunReplayCommand(const std::string& scenario_path, const std::string& action
   return 0;
 }
 
-int RunRolloutCommand(const std::string& config_path, uint64_t seed, int episodes,
-                      const std::string& policy, double throttle, double steering) {
+// A trained ego: the checkpoint's network, mean actions clipped to [-1, 1] (as avdrl-evaluator
+// run does without --stochastic).
+struct CheckpointDriver {
+  std::optional<nn::PolicyNet<float>> net;
+  std::vector<float> params;
+  nn::InferenceWorkspace<float> ws;
+  nn::PolicyOutputs<float> out;
+
+  EgoAction Act(const HighwayEnv& env) {
+    float obs[kObsSize];
+    env.Observe(obs);
+    net->Infer(params.data(), obs, 1, &ws, &out);
+    return EgoAction{nn::ClipAction(out.mean(0, 0)), nn::ClipAction(out.mean(1, 0))};
+  }
+};
+
+int RunRolloutCommand(const std::string& config_path, const std::string& checkpoint_path,
+                      uint64_t seed, int episodes, const std::string& policy, double throttle,
+                      double steering) {
   proto::SimConfig config;
+  std::optional<CheckpointDriver> driver;
+  if (!checkpoint_path.empty()) {
+    absl::StatusOr<proto::Checkpoint> ckpt = rl::ReadCheckpoint(checkpoint_path);
+    if (!ckpt.ok()) return Fail(ckpt.status());
+    absl::StatusOr<nn::PolicyNet<float>> net = nn::PolicyNet<float>::Create(ckpt->spec());
+    if (!net.ok()) return Fail(net.status());
+    driver.emplace();
+    driver->net.emplace(std::move(*net));
+    driver->params.assign(ckpt->parameters().begin(), ckpt->parameters().end());
+    config = ckpt->config().sim();  // the simulator it was trained in, unless --config says otherwise
+    std::cerr << "avdrl-sim: driving " << checkpoint_path << " (" << nn::DescribeArchitecture(ckpt->spec())
+              << ", policy version " << ckpt->counters().policy_version() << "), mean actions\n";
+  }
   if (!config_path.empty()) {
     // A SimConfig, or a RunConfig (e.g. deploy/configs/paper.pbtxt), whose sim section is used.
     if (absl::Status st = ReadTextProtoFile(config_path, &config); !st.ok()) {
@@ -75,8 +110,13 @@ int RunRolloutCommand(const std::string& config_path, uint64_t seed, int episode
     if (ep > 0) env.ResetNext();
     while (true) {
       EgoAction a{throttle, steering};
-      if (policy == "idm") a = IdmEgoAction(env, params->ego_initial_speed_mps);
-      if (policy == "random") a = RandomEgoAction(&policy_rng);
+      if (driver.has_value()) {
+        a = driver->Act(env);
+      } else if (policy == "idm") {
+        a = IdmEgoAction(env, params->ego_initial_speed_mps);
+      } else if (policy == "random") {
+        a = RandomEgoAction(&policy_rng);
+      }
       const StepResult r = env.Step(a);
       ++steps;
       if (r.terminated || r.truncated) break;
@@ -161,8 +201,13 @@ int main(int argc, char** argv) {
   rollout->add_option("--seed", seed, "seed of the first episode")->capture_default_str();
   rollout->add_option("--episodes", episodes, "number of episodes")
       ->check(CLI::PositiveNumber)->capture_default_str();
-  rollout->add_option("--policy", policy, "ego policy")
+  std::string checkpoint;
+  CLI::Option* policy_opt = rollout->add_option("--policy", policy, "scripted ego policy")
       ->check(CLI::IsMember({"idm", "random", "constant"}))->capture_default_str();
+  rollout->add_option("--checkpoint", checkpoint,
+                      "drive a trained checkpoint (mean actions, clipped) in its own simulator config "
+                      "(or --config's)")
+      ->check(CLI::ExistingFile)->excludes(policy_opt);
   rollout->add_option("--throttle", throttle, "throttle of the constant policy")
       ->check(CLI::Range(-1.0, 1.0))->capture_default_str();
   rollout->add_option("--steering", steering, "steering of the constant policy")
@@ -181,7 +226,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (replay->parsed()) return avdrl::sim::RunReplayCommand(scenario, actions, out, obs_out);
   if (rollout->parsed()) {
-    return avdrl::sim::RunRolloutCommand(config, seed, episodes, policy, throttle, steering);
+    return avdrl::sim::RunRolloutCommand(config, checkpoint, seed, episodes, policy, throttle, steering);
   }
   return avdrl::sim::RunBenchCommand(vehicles, lanes, seconds, seed);
 }

@@ -10,5 +10,6 @@ endif()
 # The avdrl-sim command line (flags, config forms, errors).
 if(TARGET avdrl-sim)
   add_test(NAME sim_cli_test
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:avdrl-sim> ${PROJECT_SOURCE_DIR})
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:avdrl-sim> ${PROJECT_SOURCE_DIR}
+            $<TARGET_FILE:avdrl-evaluator>)
 endif()
