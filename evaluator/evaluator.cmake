@@ -9,6 +9,7 @@ avdrl_add_library(avdrl_evaluator
     checkpoint_source.cc
     commands.cc
     compare.cc
+    curves.cc
     episode_runner.cc
     explain.cc
     gnuplot.cc

@@ -25,6 +25,7 @@
 #include "common/service/security.h"
 #include "evaluator/causal_subcommand.h"
 #include "evaluator/commands.h"
+#include "evaluator/curves.h"
 #include "evaluator/trace_io.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
 #include "spdlog/spdlog.h"
@@ -188,6 +189,22 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::PositiveNumber);
   compare_cmd->add_option("--gnuplot", compare.gnuplot, "gnuplot executable");
 
+  // curves
+  ev::CurvesOptions curves;
+  double curves_watch_s = 0;
+  CLI::App* curves_cmd = app.add_subcommand(
+      "curves", "learning curves of several runs (metrics.csv), seeds of one config as mean and band");
+  curves_cmd->add_option("runs", curves.run_dirs, "run folders (each with metrics.csv and config.pbtxt)")
+      ->required();
+  curves_cmd->add_option("--out", curves.out_dir, "output folder (index.html, figures/, runs.csv)")->required();
+  curves_cmd->add_option("--columns", curves.columns,
+                         "metrics.csv columns to draw (default: return, crash and off-road rates, distance, "
+                         "losses, KL, entropy, explained variance, imitation loss, steps/s, lag)")
+      ->delimiter(',');
+  curves_cmd->add_option("--watch", curves_watch_s, "redraw every this many seconds until Ctrl-C (runs still training)")
+      ->check(CLI::NonNegativeNumber);
+  curves_cmd->add_option("--gnuplot", curves.gnuplot, "gnuplot executable");
+
   // trace-csv
   std::string csv_trace, csv_out;
   CLI::App* csv_cmd = app.add_subcommand("trace-csv", "export a trace as CSV, one row per step");
@@ -297,6 +314,11 @@ int main(int argc, char** argv) {
     return Report(ev::ExplainCommand(explain, &std::cout));
   }
   if (*compare_cmd) return Report(ev::CompareCommand(compare, &std::cout));
+  if (*curves_cmd) {
+    curves.watch = Ms(curves_watch_s);
+    curves.stop = &g_stop;
+    return Report(ev::CurvesCommand(curves, &std::cout));
+  }
   if (*csv_cmd) return Report(ev::ExportTraceCsv(ev::ResolveTracePath(csv_trace), csv_out));
   if (*causal_cmd) return Report(ev::CausalCommand(causal, &std::cout));
   return 2;
