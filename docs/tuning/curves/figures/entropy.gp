@@ -1,0 +1,12 @@
+reset
+set datafile separator ','
+set key outside bottom center horizontal
+set grid
+set xlabel 'policy steps (imitation + PPO)'
+set ylabel 'policy entropy'
+plot 'entropy-0.csv' using 1:3:4 with filledcurves fs transparent solid 0.2 noborder lc 1 notitle, \
+     'entropy-0.csv' using 1:2 with lines lw 2 lc 1 title 'baseline_seeds/trials/c000-s0 + 2 more seed(s) (mean)', \
+     'entropy-1.csv' using 1:3:4 with filledcurves fs transparent solid 0.2 noborder lc 2 notitle, \
+     'entropy-1.csv' using 1:2 with lines lw 2 lc 2 title 'baseline_batch/trials/c000-s0 + 2 more seed(s) (mean)', \
+     'entropy-2.csv' using 1:3:4 with filledcurves fs transparent solid 0.2 noborder lc 3 notitle, \
+     'entropy-2.csv' using 1:2 with lines lw 2 lc 3 title 'baseline_obs_norm/trials/c000-s0 + 4 more seed(s) (mean)'
