@@ -132,6 +132,13 @@ absl::Status ValidateCheckpoint(const proto::Checkpoint& c) {
     ObsNormalizer n;
     if (absl::Status s = ObsNormalizer::FromProto(c.obs_normalizer(), &n); !s.ok()) return s;
   }
+  // The statistics are there exactly when the run normalises: otherwise a resume would silently
+  // train with or without normalisation against its config.
+  if (c.config().train().normalize_observations() != c.has_obs_normalizer()) {
+    return absl::DataLossError(c.has_obs_normalizer()
+                                   ? "obs_normalizer present but train.normalize_observations is off"
+                                   : "train.normalize_observations is on but the checkpoint has no obs_normalizer");
+  }
   return absl::OkStatus();
 }
 

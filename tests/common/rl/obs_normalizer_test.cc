@@ -7,7 +7,9 @@
 #include <cmath>
 #include <vector>
 
+#include "common/nn/adam.h"
 #include "common/nn/init.h"
+#include "common/rl/checkpoint.h"
 #include "common/nn/model_spec.h"
 #include "common/nn/policy_net.h"
 #include "common/sim/rng.h"
@@ -160,6 +162,25 @@ TEST(ObsNormalizerTest, StateRoundTripsAndBadStatesAreDataLoss) {
   bad = norm.ToProto();
   bad.mutable_ego_mean()->RemoveLast();
   EXPECT_EQ(ObsNormalizer::FromProto(bad, &back).code(), absl::StatusCode::kDataLoss);
+}
+
+// A checkpoint has the statistics exactly when its config normalises.
+TEST(ObsNormalizerTest, ACheckpointHasStatisticsExactlyWhenItsRunNormalises) {
+  proto::RunConfig config;
+  config.mutable_model()->set_architecture(proto::ARCH_MLP);
+  config.mutable_train()->set_num_envs(1);
+  const proto::ModelSpec spec = *nn::MakeModelSpec(config.model());
+  TrainingState state;
+  state.params = nn::InitialParameters(spec, 1);
+  state.adam = nn::Adam(spec.parameter_count(), nn::AdamOptions{});
+  state.noise_rngs.emplace_back(2);
+  EXPECT_TRUE(ValidateCheckpoint(MakeCheckpoint(config, spec, state, nullptr)).ok());
+  config.mutable_train()->set_normalize_observations(true);
+  EXPECT_EQ(ValidateCheckpoint(MakeCheckpoint(config, spec, state, nullptr)).code(), absl::StatusCode::kDataLoss);
+  state.obs_normalizer.emplace();
+  EXPECT_TRUE(ValidateCheckpoint(MakeCheckpoint(config, spec, state, nullptr)).ok());
+  config.mutable_train()->set_normalize_observations(false);
+  EXPECT_EQ(ValidateCheckpoint(MakeCheckpoint(config, spec, state, nullptr)).code(), absl::StatusCode::kDataLoss);
 }
 
 }  // namespace
