@@ -32,9 +32,12 @@ namespace avdrl::rl {
 class ObsNormalizer {
  public:
   static constexpr int kRows = 7, kColumns = 5;
-  // Features whose standard deviation is below this are left raw (constants such as presence);
-  // the others are divided by at least kMinStd (1 m of x over the 200 m range is 0.005).
-  static constexpr double kConstantStd = 1e-4;
+  // Features whose standard deviation is below this are left raw: constants such as presence, and
+  // nearly constant ones such as the ego's own x (an absolute position, clipped to 1 almost always:
+  // its standard deviation is 1.6e-4, and dividing by kMinStd would turn its rare unclipped values
+  // into inputs of -50). The others are divided by at least kMinStd (1 m of x over the 200 m range
+  // is 0.005).
+  static constexpr double kConstantStd = 1e-3;
   static constexpr double kMinStd = 1e-2;
   // Folding and unfolding round the first layer to float: the behaviour policy (folded, raw
   // observations) and the trained one (unfolded, normalised) agree to about 1e-6 in probability
