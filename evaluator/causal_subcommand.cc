@@ -34,21 +34,6 @@ absl::StatusOr<double> ParseDouble(const std::string& flag, const std::string& t
   return v;
 }
 
-// A path made absolute and normal, without a trailing separator, resolving the links of the part
-// that exists.
-fs::path Normal(const fs::path& p) {
-  std::error_code ec;
-  fs::path n = fs::weakly_canonical(fs::absolute(p, ec), ec);
-  if (ec) n = fs::absolute(p).lexically_normal();
-  if (n.has_parent_path() && n.filename().empty()) n = n.parent_path();
-  return n;
-}
-
-bool IsInside(const fs::path& child, const fs::path& parent) {
-  auto [p, c] = std::mismatch(parent.begin(), parent.end(), child.begin(), child.end());
-  return p == parent.end() && c != child.end();
-}
-
 std::string Label(const proto::TraceHeader& h, const fs::path& run_dir) {
   proto::RunInfo info;
   std::error_code ec;
@@ -104,19 +89,38 @@ std::vector<std::string> CausalFileArgs(const CausalCommandFlags& f) {
   return args;
 }
 
+fs::path NormalPath(const fs::path& p) {
+  std::error_code ec;
+  fs::path n = fs::weakly_canonical(fs::absolute(p, ec), ec);
+  if (ec) n = fs::absolute(p).lexically_normal();
+  if (n.has_parent_path() && n.filename().empty()) n = n.parent_path();
+  return n;
+}
+
+bool IsInsidePath(const fs::path& child, const fs::path& parent) {
+  auto [p, c] = std::mismatch(parent.begin(), parent.end(), child.begin(), child.end());
+  return p == parent.end() && c != child.end();
+}
+
 absl::StatusOr<std::string> EmbedCausalSection(const std::string& html, const std::string& section) {
-  const size_t begin = html.find(kCausalSectionBegin);
+  return EmbedMarkedSection(html, section, kCausalSectionBegin, kCausalSectionEnd);
+}
+
+absl::StatusOr<std::string> EmbedMarkedSection(const std::string& html, const std::string& section,
+                                               std::string_view begin_marker,
+                                               std::string_view end_marker) {
+  const size_t begin = html.find(begin_marker);
   if (begin != std::string::npos) {
-    const size_t end = html.find(kCausalSectionEnd, begin);
+    const size_t end = html.find(end_marker, begin);
     if (end != std::string::npos) {
-      size_t stop = end + std::string(kCausalSectionEnd).size();
+      size_t stop = end + end_marker.size();
       if (stop < html.size() && html[stop] == '\n') ++stop;
       return absl::StrCat(html.substr(0, begin), section, html.substr(stop));
     }
   }
   const size_t body = html.rfind("</body>");
   if (body == std::string::npos) {
-    return absl::FailedPreconditionError("the page has no </body> to put the causality section before");
+    return absl::FailedPreconditionError("the page has no </body> to put the section before");
   }
   return absl::StrCat(html.substr(0, body), section, html.substr(body));
 }
@@ -125,9 +129,9 @@ absl::Status CausalTraceCommand(const CausalTraceCommandOptions& o, std::ostream
   if (o.out_dir.empty()) return absl::InvalidArgumentError("--out DIR is required");
   const std::string path = ResolveTracePath(o.trace);
   std::error_code ec;
-  const fs::path run_dir = Normal(fs::is_directory(o.trace, ec) ? fs::path(o.trace)
+  const fs::path run_dir = NormalPath(fs::is_directory(o.trace, ec) ? fs::path(o.trace)
                                                                 : fs::path(path).parent_path());
-  const fs::path out_dir = Normal(o.out_dir);
+  const fs::path out_dir = NormalPath(o.out_dir);
   if (out_dir == run_dir) {
     return absl::InvalidArgumentError(absl::StrCat(
         "--out '", o.out_dir, "' is the run folder itself, whose index.html is the run's report; "
@@ -183,7 +187,7 @@ absl::Status CausalTraceCommand(const CausalTraceCommandOptions& o, std::ostream
   }
   // The run's own report, when the output folder is inside the run folder.
   const fs::path run_index = run_dir / kIndexName;
-  if (IsInside(out_dir, run_dir) && fs::exists(run_index, ec)) {
+  if (IsInsidePath(out_dir, run_dir) && fs::exists(run_index, ec)) {
     absl::StatusOr<std::string> html = ReadFile(run_index.string());
     if (!html.ok()) return html.status();
     const std::string href = fs::path(index).lexically_relative(run_dir).generic_string();

@@ -11,12 +11,15 @@
 #ifndef AVDRL_EVALUATOR_CAUSAL_SUBCOMMAND_H_
 #define AVDRL_EVALUATOR_CAUSAL_SUBCOMMAND_H_
 
+#include <filesystem>
 #include <optional>
 #include <ostream>
 #include <string>
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include <string_view>
 #include "evaluator/causality.h"
 
 namespace avdrl::evaluator {
@@ -65,6 +68,16 @@ inline constexpr char kCausalSectionEnd[] = "<!-- avdrl-causal:end -->";
 // existing markers, else inserts before "</body>". FailedPrecondition when there is neither.
 absl::StatusOr<std::string> EmbedCausalSection(const std::string& html,
                                                const std::string& section_html);
+// The same with any pair of markers (the interventions' section uses its own).
+absl::StatusOr<std::string> EmbedMarkedSection(const std::string& html, const std::string& section_html,
+                                               std::string_view begin_marker,
+                                               std::string_view end_marker);
+
+// A path made absolute and normal, without a trailing separator, resolving the links of the part
+// that exists; and whether `child` lies strictly inside `parent` (both normal). The commands that
+// write into a run folder (causal, intervene) use them to decide whether to link the run's report.
+std::filesystem::path NormalPath(const std::filesystem::path& p);
+bool IsInsidePath(const std::filesystem::path& child, const std::filesystem::path& parent);
 
 }  // namespace avdrl::evaluator
 

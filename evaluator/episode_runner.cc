@@ -67,6 +67,40 @@ void FillSlots(const sim::SimParams& p, const sim::Traffic& traffic, const sim::
 
 }  // namespace
 
+PolicyDriver::PolicyDriver(const EvalPolicy& policy, uint64_t noise_seed, bool stochastic)
+    : policy_(policy), noise_(noise_seed), stochastic_(stochastic) {}
+
+sim::EgoAction PolicyDriver::Decide(const sim::HighwayEnv& env, const float* obs,
+                                    proto::TraceStep* step) {
+  const sim::SimParams& p = policy_.sim();
+  sim::EgoAction executed;
+  if (policy_.scripted()) {
+    // A scripted ego: no network, no value estimate (nan), no attention. It steps the simulator
+    // with its exact (double) action, as avdrl-sim rollout does; the trace keeps it as float.
+    executed = *policy_.scripted() == ScriptedDriver::kIdm ? sim::IdmEgoAction(env, p.ego_initial_speed_mps)
+                                                           : sim::RandomEgoAction(&noise_);
+    step->set_value(std::numeric_limits<float>::quiet_NaN());
+    step->set_raw_throttle(static_cast<float>(executed.throttle));
+    step->set_raw_steering(static_cast<float>(executed.steering));
+    step->set_throttle(static_cast<float>(executed.throttle));
+    step->set_steering(static_cast<float>(executed.steering));
+    return executed;
+  }
+  policy_.net().Infer(policy_.params(), obs, 1, &ws_, &out_);
+  float action[nn::kActionDim] = {out_.mean(0, 0), out_.mean(1, 0)};
+  if (stochastic_) {
+    nn::SampleGaussian(out_.mean.data(), out_.log_std.data(), nn::kActionDim, &noise_, action);
+  }
+  const int heads = policy_.attention_heads();
+  for (int i = 0; i < heads * sim::kObsRows; ++i) step->add_attention(out_.attention(i, 0));
+  step->set_value(out_.value(0, 0));
+  step->set_raw_throttle(action[0]);
+  step->set_raw_steering(action[1]);
+  step->set_throttle(nn::ClipAction(action[0]));
+  step->set_steering(nn::ClipAction(action[1]));
+  return sim::EgoAction{step->throttle(), step->steering()};
+}
+
 uint64_t SplitMix64(uint64_t x) {
   x += 0x9e3779b97f4a7c15ULL;
   x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
@@ -76,13 +110,10 @@ uint64_t SplitMix64(uint64_t x) {
 
 proto::EpisodeTrace RunEpisode(const EvalPolicy& policy, int k, const EpisodeOptions& options) {
   const sim::SimParams& p = policy.sim();
-  const int heads = policy.attention_heads();
   const uint64_t seed = options.seed + static_cast<uint64_t>(k);
   sim::HighwayEnv env(&p);
   env.Reset(seed);
-  sim::Rng noise(SplitMix64(seed));
-  nn::InferenceWorkspace<float> ws;
-  nn::PolicyOutputs<float> out;
+  PolicyDriver driver(policy, SplitMix64(seed), options.stochastic);
   float obs[sim::kObsSize];
 
   proto::EpisodeTrace trace;
@@ -98,32 +129,7 @@ proto::EpisodeTrace RunEpisode(const EvalPolicy& policy, int k, const EpisodeOpt
     sim::ObserveSlots(p, env.traffic(), slots, obs);
     step->mutable_observation()->Add(obs, obs + sim::kObsSize);
 
-    sim::EgoAction executed;
-    if (policy.scripted()) {
-      // A scripted ego: no network, no value estimate (nan), no attention. It steps the simulator
-      // with its exact (double) action, as avdrl-sim rollout does; the trace keeps it as float.
-      executed = *policy.scripted() == ScriptedDriver::kIdm ? sim::IdmEgoAction(env, p.ego_initial_speed_mps)
-                                                            : sim::RandomEgoAction(&noise);
-      step->set_value(std::numeric_limits<float>::quiet_NaN());
-      step->set_raw_throttle(static_cast<float>(executed.throttle));
-      step->set_raw_steering(static_cast<float>(executed.steering));
-      step->set_throttle(static_cast<float>(executed.throttle));
-      step->set_steering(static_cast<float>(executed.steering));
-    } else {
-      policy.net().Infer(policy.params(), obs, 1, &ws, &out);
-      float action[nn::kActionDim] = {out.mean(0, 0), out.mean(1, 0)};
-      if (options.stochastic) {
-        nn::SampleGaussian(out.mean.data(), out.log_std.data(), nn::kActionDim, &noise, action);
-      }
-      for (int i = 0; i < heads * sim::kObsRows; ++i) step->add_attention(out.attention(i, 0));
-      step->set_value(out.value(0, 0));
-      step->set_raw_throttle(action[0]);
-      step->set_raw_steering(action[1]);
-      step->set_throttle(nn::ClipAction(action[0]));
-      step->set_steering(nn::ClipAction(action[1]));
-      executed = sim::EgoAction{step->throttle(), step->steering()};
-    }
-
+    const sim::EgoAction executed = driver.Decide(env, obs, step);
     const sim::StepResult r = env.Step(executed);
     step->set_reward(r.reward);
     step->set_ttc_s(r.ttc_s);

@@ -12,6 +12,8 @@
 #include <functional>
 
 #include "absl/status/status.h"
+#include "common/sim/env.h"
+#include "common/sim/rng.h"
 #include "evaluator/checkpoint_source.h"
 #include "proto/eval.pb.h"
 
@@ -20,6 +22,26 @@ namespace avdrl::evaluator {
 struct EpisodeOptions {
   uint64_t seed = 0;        // episode k uses seed + k
   bool stochastic = false;  // sample actions instead of taking the mean
+};
+
+// The policy's decisions in a running episode, one step at a time: what RunEpisode and the
+// interventions' branches (evaluator/intervene.h) drive with. Not thread-safe (one per thread).
+class PolicyDriver {
+ public:
+  // `noise_seed` seeds the generator of stochastic actions (and of the random scripted driver).
+  PolicyDriver(const EvalPolicy& policy, uint64_t noise_seed, bool stochastic);
+
+  // The action for env's current state, whose observation is `obs` (35 floats). Records the
+  // raw and clipped action, the value estimate and the attention weights into *step; returns the
+  // action the simulator executes (the clipped one, as float, for a network).
+  sim::EgoAction Decide(const sim::HighwayEnv& env, const float* obs, proto::TraceStep* step);
+
+ private:
+  const EvalPolicy& policy_;
+  sim::Rng noise_;
+  bool stochastic_;
+  nn::InferenceWorkspace<float> ws_;
+  nn::PolicyOutputs<float> out_;
 };
 
 // Plays episode k to its end (termination or the time limit) and returns its trace.

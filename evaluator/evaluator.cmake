@@ -14,6 +14,7 @@ avdrl_add_library(avdrl_evaluator
     explain.cc
     gnuplot.cc
     html_report.cc
+    intervene.cc
     lane_change.cc
     metrics.cc
     output_file.cc

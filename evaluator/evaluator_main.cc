@@ -10,6 +10,7 @@
 //   avdrl-evaluator causal (--data X.csv | --corr R.csv --n N [--names A,B,...]) --out DIR
 //   avdrl-evaluator causal --temporal --series X.csv --window W --out DIR
 //   avdrl-evaluator causal --trace DIR|FILE [--head 1] --out DIR
+//   avdrl-evaluator intervene --checkpoint FILE --trace DIR|FILE --out DIR [...]
 #include <atomic>
 #include <csignal>
 #include <filesystem>
@@ -26,6 +27,7 @@
 #include "evaluator/causal_subcommand.h"
 #include "evaluator/commands.h"
 #include "evaluator/curves.h"
+#include "evaluator/intervene.h"
 #include "evaluator/trace_io.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
 #include "spdlog/spdlog.h"
@@ -253,6 +255,60 @@ int main(int argc, char** argv) {
       "Files: pag.csv, pag.txt, pag.dot, pag.svg, tests.json (docs/causal.md); --trace writes them "
       "per subtype with index.html (docs/evaluator.md, \"Causality\").");
 
+  // intervene
+  ev::InterveneCommandOptions intervene;
+  std::vector<std::string> intervene_kinds;
+  bool intervene_quiet = false;
+  CLI::App* intervene_cmd = app.add_subcommand(
+      "intervene", "test causal claims by intervention: branch the simulator before every lane change of "
+                   "a trace, change one neighbour (remove, move, speed, freeze), let the same policy drive "
+                   "on, and judge the trace's ICD edges at the ego (docs/causal.md)");
+  auto& io = intervene.intervene;
+  intervene_cmd->add_option("--checkpoint", intervene.checkpoint, "the checkpoint file that recorded the trace")
+      ->required();
+  intervene_cmd->add_option("--trace", intervene.trace, "a run folder (its trace.pb) or a trace file")->required();
+  intervene_cmd->add_option("--out", intervene.out_dir, "output folder (inside the run folder: linked from its report)")
+      ->required();
+  intervene_cmd->add_option("--offsets-s", io.offsets_s, "seconds before the lane-change point to branch at")
+      ->delimiter(',')->capture_default_str();
+  intervene_cmd->add_option("--kinds", intervene_kinds,
+                            "interventions: remove, closer, further, slower, faster, freeze (default: all)")
+      ->delimiter(',');
+  intervene_cmd->add_option("--shift-m", io.params.shift_m, "closer/further: metres along the road")
+      ->capture_default_str();
+  intervene_cmd->add_option("--speed-delta-mps", io.params.speed_delta_mps, "slower/faster: m/s")
+      ->capture_default_str();
+  intervene_cmd->add_option("--min-gap-m", io.params.min_gap_m,
+                            "a moved vehicle keeps this bumper-to-bumper gap, else the move is infeasible")
+      ->capture_default_str();
+  intervene_cmd->add_option("--after-s", io.after_s, "a branch runs to the original point + this")
+      ->capture_default_str();
+  intervene_cmd->add_option("--window-s", io.window_s, "actions and attention compared over this after the branch point")
+      ->capture_default_str();
+  intervene_cmd->add_option("--shift-tolerance-s", io.shift_tolerance_s,
+                            "a lane change moved by at least this counts as delayed or advanced")
+      ->capture_default_str();
+  intervene_cmd->add_option("--reversal-window-s", io.reversal_window_s,
+                            "a lane change reversed within this many seconds counts as none")
+      ->capture_default_str();
+  intervene_cmd->add_option("--max-lane-changes", io.max_lane_changes, "branch only the first N (0: all)")
+      ->capture_default_str();
+  intervene_cmd->add_option("--threads", io.threads, "worker threads (0: all cores)")->capture_default_str();
+  intervene_cmd->add_option("--icd-head", io.icd_heads, "heads whose spatial ICD is judged (repeatable; default all)");
+  intervene_cmd->add_option("--icd-alpha", io.icd_alpha, "ICD's alpha")->capture_default_str();
+  intervene_cmd->add_option("--icd-spatial-window-s", io.icd_spatial_window_s, "ICD's window before each lane change")
+      ->capture_default_str();
+  intervene_cmd->add_option("--verdict-offset-s", io.verdict_offset_s, "the offset whose branches decide the verdicts")
+      ->capture_default_str();
+  intervene_cmd->add_option("--effect-threshold", io.effect_threshold,
+                            "an effect: some intervention's 95% interval of P(changed) lies above this")
+      ->capture_default_str();
+  intervene_cmd->add_option("--min-branches", io.min_branches, "fewer feasible branches of a slot: untested")
+      ->capture_default_str();
+  intervene_cmd->add_option("--gnuplot", intervene.gnuplot, "gnuplot executable");
+  intervene_cmd->add_option("--dot", intervene.dot_program, "the Graphviz binary")->capture_default_str();
+  intervene_cmd->add_flag("--quiet", intervene_quiet, "no progress bar");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -321,5 +377,17 @@ int main(int argc, char** argv) {
   }
   if (*csv_cmd) return Report(ev::ExportTraceCsv(ev::ResolveTracePath(csv_trace), csv_out));
   if (*causal_cmd) return Report(ev::CausalCommand(causal, &std::cout));
+  if (*intervene_cmd) {
+    if (!intervene_kinds.empty()) {
+      io.kinds.clear();
+      for (const std::string& k : intervene_kinds) {
+        absl::StatusOr<avdrl::sim::InterventionKind> kind = avdrl::sim::ParseInterventionKind(k);
+        if (!kind.ok()) return Report(kind.status());
+        io.kinds.push_back(*kind);
+      }
+    }
+    io.progress = !intervene_quiet;
+    return Report(ev::InterveneCommand(intervene, &std::cout));
+  }
   return 2;
 }

@@ -12,7 +12,9 @@ namespace avdrl::evaluator {
 class ProgressBar {
  public:
   // `enabled` false: prints nothing. `stream` defaults to stderr.
-  ProgressBar(std::string label, int total, bool enabled, std::FILE* stream = stderr);
+  // `unit` names what is counted ("episodes", "lane changes").
+  ProgressBar(std::string label, int total, bool enabled, std::FILE* stream = stderr,
+              std::string unit = "episodes");
   ~ProgressBar() { Finish(); }
 
   void Update(int done);
@@ -20,10 +22,12 @@ class ProgressBar {
   void Finish();
 
   // The bar's text for `done` of `total` after `elapsed_s` (exposed for tests).
-  static std::string Format(const std::string& label, int done, int total, double elapsed_s);
+  static std::string Format(const std::string& label, int done, int total, double elapsed_s,
+                            const std::string& unit = "episodes");
 
  private:
   std::string label_;
+  std::string unit_;
   int total_;
   bool enabled_;
   std::FILE* stream_;

@@ -1,6 +1,7 @@
 avdrl_add_library(avdrl_sim
   SOURCES
     env.cc
+    intervention.cc
     observation.cc
     params.cc
     pymath.cc

@@ -6,7 +6,8 @@
 #   2. every final model, and the scripted IDM ego, on the same 100 fixed-seed evaluation episodes,
 #      and the competence check (OUT/competence.csv: every model against the IDM ego);
 #   3. Figure 6, attention traces and explainability (Figures 7, 8) and the causal analyses
-#      (Figures 9, 10) of the seed-0 2-head model; the reward-over-training figure (Figure 5);
+#      (Figures 9, 10) of the seed-0 2-head model, and its ICD edges at the ego tested by
+#      intervention (avdrl-evaluator intervene); the reward-over-training figure (Figure 5);
 #   4. the report folder (--report, default OUT/report): every figure with its CSV, the final
 #      checkpoints (<model>-s<seed>.pb), the configs, and numbers.md
 #      (deploy/experiments/paper_numbers.py), which is what docs/reproduction.md quotes.
@@ -167,6 +168,16 @@ if [ ! -f "$out/causal_head2/done" ] && "$bin/avdrl-evaluator" causal --help >/d
     >"$out/causal_head2.log" 2>&1 && touch "$out/causal_head2/done"
 fi
 
+# The ICD edges at the ego tested by intervention in the simulator (docs/causal.md, "Interventions"):
+# into the 2-head model's evaluation folder, so that its report links the result.
+if [ ! -f "$out/intervene/done" ] && "$bin/avdrl-evaluator" intervene --help >/dev/null 2>&1; then
+  log "intervene: branch before every lane change of the 2-head model and judge the ICD edges"
+  mkdir -p "$out/intervene"
+  "$bin/avdrl-evaluator" intervene --checkpoint "$out/attention2-s0/checkpoints/latest.pb" \
+    --trace "$out/eval/attention2-s0" --out "$out/eval/attention2-s0/intervene" --quiet \
+    >"$out/intervene.log" 2>&1 && touch "$out/intervene/done"
+fi
+
 # --- Figure 5: reward over training ----------------------------------------------------------
 curves="$out/figures/reward_curves.csv"
 {
@@ -219,6 +230,10 @@ for c in causal causal_head2; do
     [ -f "$d/pag.csv" ] && cp "$d/pag.csv" "$report/figures/${c}_$(basename "$d")_pag.csv"
   done
 done
+if [ -d "$out/eval/attention2-s0/intervene" ]; then
+  rm -rf "$report/interventions"
+  cp -r "$out/eval/attention2-s0/intervene" "$report/interventions"
+fi
 cp "$out/competence.csv" "$report/competence.csv"
 for m in "${trained[@]}"; do
   cp "$out/$m/checkpoints/latest.pb" "$report/checkpoints/$m.pb"

@@ -3,7 +3,7 @@
 # skips itself when gnuplot is not installed. The causal command's file forms need Graphviz (`dot`,
 # as common/causal's tests); the trace form's tests check the .dot fallback without it.
 foreach(t stats lane_change metrics output_file trace_io checkpoint_source episode_runner explain commands gnuplot curves
-          causality causal_subcommand)
+          causality causal_subcommand intervene)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}_test.cc)
     avdrl_add_test(evaluator_${t}_test SOURCES ${t}_test.cc DEPS avdrl_evaluator LABELS evaluator)
   endif()

@@ -144,6 +144,19 @@ versions=$(tail -n +2 "$T/rundir_curve/curve.csv" | cut -d, -f1 | tr '\n' ' ')
 [ -s "$T/rundir_curve/v7/episodes.csv" ] || fail "--follow --run-dir did not write v7/"
 expect_error_early "--run-dir" "$EVAL" run --checkpoint "$T/att.pb" --run-dir "$T/rundir" --out "$T/x"
 
+# intervene: runs on the 2-head trace (its report gets the section), and names bad flags.
+"$EVAL" intervene --help | grep -q -- "--offsets-s" || fail "intervene --help lacks --offsets-s"
+"$EVAL" intervene --checkpoint "$T/att.pb" --trace "$T/att" --out "$T/att/intervene" --quiet \
+  > "$T/intervene.txt" 2> "$T/intervene.log" || fail "intervene: $(cat "$T/intervene.log")"
+[ -s "$T/att/intervene/effects.csv" ] || fail "intervene did not write effects.csv"
+grep -q "avdrl-interventions:begin" "$T/att/index.html" || fail "intervene did not link the run's report"
+expect_error "unknown intervention 'teleport'" \
+  "$EVAL" intervene --checkpoint "$T/att.pb" --trace "$T/att" --out "$T/x" --kinds remove,teleport
+expect_error "verdict-offset-s 3 is not one of --offsets-s" \
+  "$EVAL" intervene --checkpoint "$T/att.pb" --trace "$T/att" --out "$T/x" --offsets-s 1,2 --verdict-offset-s 3
+expect_error "attention heads" \
+  "$EVAL" intervene --checkpoint "$T/mlp.pb" --trace "$T/att" --out "$T/x"
+
 set +e
 "$EVAL" run --checkpoint "$T/att.pb" > /dev/null 2>&1
 rc=$?

@@ -1,4 +1,4 @@
-foreach(t pymath params traffic spawn observation env vec_env replay)
+foreach(t pymath params traffic spawn observation env vec_env replay intervention)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}_test.cc)
     avdrl_add_test(sim_${t}_test SOURCES ${t}_test.cc DEPS avdrl_sim)
   endif()
