@@ -20,6 +20,7 @@
 #include "evaluator/episode_runner.h"
 #include "evaluator/html_report.h"
 #include "evaluator/progress.h"
+#include "evaluator/replay.h"
 #include "evaluator/trace_io.h"
 #include "google/protobuf/text_format.h"
 #include "spdlog/spdlog.h"
@@ -66,6 +67,13 @@ struct RunOutputs {
   bool has_trace_csv = false;
   double ttc_cap_s = kDefaultTtcCapS;
   std::string gnuplot;
+  // Replays written into replays/: (what the episode shows, episode number, has an MP4).
+  struct ReplayLink {
+    std::string reason;
+    int episode;
+    bool mp4;
+  };
+  std::vector<ReplayLink> replays;
 };
 
 absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& dir, std::ostream* out) {
@@ -132,6 +140,18 @@ absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& 
   if (r.has_trace) links.push_back({"trace.pb: the attention trace (proto/eval.proto)", kTraceFileName});
   if (r.has_trace_csv) links.push_back({"trace.csv: the trace, one row per step", kTraceCsvFileName});
   report.Links(links);
+  if (!r.replays.empty()) {
+    report.Section("Replays");
+    report.Paragraph("Chosen episodes from above, with each head's attention, the actions, speed, TTC and "
+                     "reward (avdrl-evaluator render; docs/evaluator.md, \"Replays\").");
+    std::vector<std::pair<std::string, std::string>> replay_links;
+    for (const RunOutputs::ReplayLink& l : r.replays) {
+      const std::string base = absl::StrCat(kReplayFolder, "/episode-", l.episode);
+      replay_links.push_back({absl::StrCat("episode ", l.episode, ": ", l.reason), base + ".html"});
+      if (l.mp4) replay_links.push_back({absl::StrCat("episode ", l.episode, " (MP4)"), base + ".mp4"});
+    }
+    report.Links(replay_links);
+  }
   if (r.explainer != nullptr) {
     if (absl::Status st = WriteExplainability(*r.explainer, Path(dir, kExplainFolder), &renderer,
                                               &report, absl::StrCat(kExplainFolder, "/"));
@@ -227,6 +247,7 @@ absl::StatusOr<Summary> EvaluatePolicy(const EvalPolicy& policy, const Evaluatio
   if (o.explain) explainer.emplace(header, o.explain_options);
   const int lanes = policy.sim().lanes_count;
   const int reversal = ReversalWindowSteps(o.explain_options.reversal_window_s, policy.sim().policy_dt_s);
+  ReplayChooser chooser(lanes, reversal);
   spdlog::info("evaluating {} ({}, {} parameters) on {} episodes from seed {} with {} threads{}",
                r.info.label(), policy.info().architecture(), policy.info().parameter_count(),
                o.episodes, o.seed, threads, o.stochastic ? ", stochastic actions" : "");
@@ -236,6 +257,7 @@ absl::StatusOr<Summary> EvaluatePolicy(const EvalPolicy& policy, const Evaluatio
       [&](proto::EpisodeTrace ep) -> absl::Status {
         r.metrics.push_back(ComputeEpisodeMetrics(ep, lanes, reversal));
         if (explainer) explainer->AddEpisode(ep);
+        chooser.Add(ep);
         return writer ? writer->Write(ep) : absl::OkStatus();
       },
       [&](int done, int) { bar.Update(done); });
@@ -253,6 +275,22 @@ absl::StatusOr<Summary> EvaluatePolicy(const EvalPolicy& policy, const Evaluatio
     }
   }
   r.explainer = explainer ? &*explainer : nullptr;
+  const bool replayable = !o.stochastic && !(policy.scripted() && *policy.scripted() == ScriptedDriver::kRandom);
+  if (o.replays && replayable) {
+    const bool mp4 = o.replay_mp4 && FfmpegAvailable(o.ffmpeg);
+    if (o.replay_mp4 && !mp4) spdlog::warn("ffmpeg ('{}') not found: replays without MP4", o.ffmpeg);
+    for (const ReplayChoice& c : chooser.choices()) {
+      absl::StatusOr<Replay> replay = RecordReplay(policy, c.seed, c.episode, r.info.label(),
+                                                   o.explain_options.reversal_window_s);
+      if (!replay.ok()) return replay.status();
+      if (absl::Status st = WriteReplayFiles(*replay, Path(out_dir, kReplayFolder), absl::StrCat("episode-", c.episode),
+                                             mp4, o.ffmpeg);
+          !st.ok()) {
+        return st;
+      }
+      r.replays.push_back({c.reason, c.episode, mp4});
+    }
+  }
   absl::StatusOr<Summary> summary = WriteRunOutputs(r, out_dir, out);
   if (!summary.ok() || !explainer) return summary;
   if (absl::Status missing = MissingLaneChanges(*explainer); !missing.ok()) {

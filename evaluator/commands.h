@@ -23,6 +23,7 @@ inline constexpr char kSummaryFileName[] = "summary.json";
 inline constexpr char kReportFileName[] = "index.html";
 inline constexpr char kCurveFileName[] = "curve.csv";
 inline constexpr char kExplainFolder[] = "explain";
+inline constexpr char kReplayFolder[] = "replays";
 
 // How to evaluate a policy (shared by run and follow).
 struct EvaluationOptions {
@@ -38,6 +39,11 @@ struct EvaluationOptions {
   bool explain = true;                   // explain/ and its report section
   ExplainOptions explain_options;        // includes the lane-change reversal window
   bool progress = true;                  // the progress bar on stderr
+  // Replays (evaluator/replay.h) of the first lane change of each subtype and the first crash,
+  // in replays/ and linked from the report (not for sampled actions or the random driver).
+  bool replays = true;
+  bool replay_mp4 = false;               // also an MP4 of each (when ffmpeg runs)
+  std::string ffmpeg = "ffmpeg";
   const std::atomic<bool>* stop = nullptr;
   std::string gnuplot;                   // "" : FigureRenderer's default
   // A lane change of explain_options.chosen that no episode had: true, EvaluatePolicy writes

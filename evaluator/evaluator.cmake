@@ -19,6 +19,7 @@ avdrl_add_library(avdrl_evaluator
     metrics.cc
     output_file.cc
     progress.cc
+    replay.cc
     stats.cc
     trace_io.cc
   PUBLIC_DEPS
@@ -36,6 +37,7 @@ avdrl_add_library(avdrl_evaluator
     absl::str_format
     Threads::Threads
   PRIVATE_DEPS
+    PkgConfig::CAIRO
     spdlog::spdlog
 )
 

@@ -11,6 +11,7 @@
 //   avdrl-evaluator causal --temporal --series X.csv --window W --out DIR
 //   avdrl-evaluator causal --trace DIR|FILE [--head 1] --out DIR
 //   avdrl-evaluator intervene --checkpoint FILE --trace DIR|FILE --out DIR [...]
+//   avdrl-evaluator render (--checkpoint FILE | --policy idm) (--trace DIR|FILE --episode K | --seed S) --out DIR [--mp4]
 #include <atomic>
 #include <csignal>
 #include <filesystem>
@@ -28,6 +29,7 @@
 #include "evaluator/commands.h"
 #include "evaluator/curves.h"
 #include "evaluator/intervene.h"
+#include "evaluator/replay.h"
 #include "evaluator/trace_io.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
 #include "spdlog/spdlog.h"
@@ -133,6 +135,10 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::PositiveNumber);
   run_cmd->add_flag("--no-trace", no_trace, "do not write trace.pb");
   run_cmd->add_flag("--trace-csv", run.eval.trace_csv, "also export the trace as trace.csv");
+  bool no_replays = false;
+  run_cmd->add_flag("--no-replays", no_replays,
+                    "no replays/ (by default the first lane change of each subtype and the first crash are replayed)");
+  run_cmd->add_flag("--replay-mp4", run.eval.replay_mp4, "also an MP4 of each replay (ffmpeg)");
   run_cmd->add_flag("--no-explain", no_explain, "skip the explainability analyses");
   run_cmd->add_flag("--quiet", quiet, "no progress bar");
   run_cmd->add_option("--gnuplot", run.eval.gnuplot, "gnuplot executable (default: $AVDRL_GNUPLOT or gnuplot)");
@@ -309,6 +315,30 @@ int main(int argc, char** argv) {
   intervene_cmd->add_option("--dot", intervene.dot_program, "the Graphviz binary")->capture_default_str();
   intervene_cmd->add_flag("--quiet", intervene_quiet, "no progress bar");
 
+  // render
+  ev::RenderCommandOptions render;
+  std::string render_sim_config;
+  int render_episode = 0;
+  uint64_t render_seed = 0;
+  CLI::App* render_cmd = app.add_subcommand(
+      "render", "replay one episode from above with the attention, actions, speed, TTC and reward: a "
+                "self-contained HTML player and, with --mp4, a video (docs/evaluator.md, \"Replays\")");
+  auto* render_ckpt = render_cmd->add_option("--checkpoint", render.checkpoint, "the checkpoint file to drive");
+  auto* render_policy = render_cmd->add_option("--policy", render.policy, "a scripted driver instead: idm");
+  render_ckpt->excludes(render_policy);
+  render_cmd->add_option("--sim-config", render_sim_config, "simulator config (default: the trace's or the checkpoint's)");
+  auto* render_trace = render_cmd->add_option("--trace", render.trace,
+                                              "a run folder (its trace.pb) or a trace file: replay --episode of it");
+  auto* render_ep = render_cmd->add_option("--episode", render_episode, "the trace's episode (or the page's number with --seed)");
+  auto* render_seed_opt = render_cmd->add_option("--seed", render_seed, "the episode's seed (without --trace)");
+  render_trace->excludes(render_seed_opt);
+  render_cmd->add_option("--out", render.out_dir, "output folder: episode-<K>.html (+ .mp4)")->required();
+  render_cmd->add_flag("--mp4", render.mp4, "also write an MP4 (ffmpeg)");
+  render_cmd->add_option("--ffmpeg", render.ffmpeg, "the ffmpeg executable")->capture_default_str();
+  render_cmd->add_option("--reversal-window-s", render.reversal_window_s,
+                         "a lane change reversed within this many seconds counts as none")
+      ->capture_default_str();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -338,6 +368,7 @@ int main(int argc, char** argv) {
       run.eval.sim_override = sim;
     }
     run.eval.progress = !quiet;
+    run.eval.replays = !no_replays;
     run.eval.write_trace = !no_trace;
     run.eval.explain = !no_explain;
     run.eval.stop = &g_stop;
@@ -361,6 +392,7 @@ int main(int argc, char** argv) {
       follow.eval.write_trace = follow_traces && !no_trace;
       follow.eval.explain = follow_traces && !no_explain;
       follow.eval.missing_lane_changes_are_errors = false;  // each checkpoint drives differently
+      follow.eval.replays = false;  // one set per checkpoint would pile up; render picks any
       return Report(ev::FollowCommand(follow, &std::cout));
     }
     return Report(ev::RunCommand(run, &std::cout));
@@ -377,6 +409,16 @@ int main(int argc, char** argv) {
   }
   if (*csv_cmd) return Report(ev::ExportTraceCsv(ev::ResolveTracePath(csv_trace), csv_out));
   if (*causal_cmd) return Report(ev::CausalCommand(causal, &std::cout));
+  if (*render_cmd) {
+    if (!render_sim_config.empty()) {
+      avdrl::proto::SimConfig sim;
+      if (absl::Status st = avdrl::ReadTextProtoFile(render_sim_config, &sim); !st.ok()) return Report(st);
+      render.sim_override = sim;
+    }
+    if (render_ep->count() > 0) render.episode = render_episode;
+    if (render_seed_opt->count() > 0) render.seed = render_seed;
+    return Report(ev::RenderCommand(render, &std::cout));
+  }
   if (*intervene_cmd) {
     if (!intervene_kinds.empty()) {
       io.kinds.clear();

@@ -3,7 +3,7 @@
 # skips itself when gnuplot is not installed. The causal command's file forms need Graphviz (`dot`,
 # as common/causal's tests); the trace form's tests check the .dot fallback without it.
 foreach(t stats lane_change metrics output_file trace_io checkpoint_source episode_runner explain commands gnuplot curves
-          causality causal_subcommand intervene)
+          causality causal_subcommand intervene replay)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}_test.cc)
     avdrl_add_test(evaluator_${t}_test SOURCES ${t}_test.cc DEPS avdrl_evaluator LABELS evaluator)
   endif()
@@ -18,6 +18,13 @@ add_test(NAME evaluator_cli_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:avdrl-evaluator>
                  $<TARGET_FILE:evaluator_fixture>)
 set_tests_properties(evaluator_cli_test PROPERTIES LABELS evaluator TIMEOUT 300)
+
+# The replay page in headless Chromium (skipped without it) and the MP4 (when ffmpeg runs).
+add_test(NAME evaluator_replay_browser_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/replay_browser_test.sh $<TARGET_FILE:avdrl-evaluator>
+                 $<TARGET_FILE:evaluator_fixture>)
+set_tests_properties(evaluator_replay_browser_test PROPERTIES LABELS "evaluator;browser" TIMEOUT 300
+                     SKIP_RETURN_CODE 77)
 
 # Against the real learner (a few seconds; -DAVDRL_EVALUATOR_LIVE_LEARNER_TEST=OFF leaves it out).
 option(AVDRL_EVALUATOR_LIVE_LEARNER_TEST "Run the evaluator against a live avdrl-learner" ON)

@@ -15,7 +15,7 @@ export AVDRL_GNUPLOT=avdrl-no-such-gnuplot  # figures as scripts; gnuplot_test c
 "$FIX" --out "$T/bad.pb" --heads 1 --corrupt-spec
 
 "$EVAL" --help > /dev/null
-for cmd in run explain compare trace-csv causal; do
+for cmd in run explain compare trace-csv causal intervene render; do
   "$EVAL" "$cmd" --help | grep -q -- "--out" || fail "$cmd --help"
 done
 
