@@ -42,6 +42,8 @@ find_package(ZLIB REQUIRED)
 # cairo draws the evaluator's replay videos (libcairo2-dev).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+# The ONNX protobuf schema and checker for avdrl-model's ONNX export (libonnx-dev).
+find_package(ONNX REQUIRED)
 if(AVDRL_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()

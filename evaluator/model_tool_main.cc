@@ -3,7 +3,7 @@
 //   avdrl-model init --config C.pbtxt --seed N --out ckpt.pb
 //   avdrl-model inspect ckpt.pb
 //   avdrl-model forward ckpt.pb --obs obs.csv --out out.csv
-//   avdrl-model export ckpt.pb --out model.json
+//   avdrl-model export ckpt.pb --out model.json [--format json|onnx]
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -17,6 +17,7 @@
 #include "absl/strings/str_join.h"
 #include "common/nn/init.h"
 #include "common/nn/model_spec.h"
+#include "common/nn/onnx_export.h"
 #include "common/nn/policy_net.h"
 #include "common/rl/checkpoint.h"
 #include "common/rl/config.h"
@@ -224,9 +225,23 @@ int RunForward(const std::string& ckpt_path, const std::string& obs_path,
   return 0;
 }
 
-int RunExport(const std::string& ckpt_path, const std::string& out_path) {
+int RunExport(const std::string& ckpt_path, const std::string& out_path, const std::string& format) {
   absl::StatusOr<proto::Checkpoint> ckpt = rl::ReadCheckpoint(ckpt_path);
   if (!ckpt.ok()) return Fail(ckpt.status());
+  if (format == "onnx") {
+    absl::StatusOr<onnx::ModelProto> model = nn::ExportOnnx(
+        ckpt->spec(), ckpt->parameters().data(),
+        absl::StrCat("avdrl policy from ", ckpt_path, ": ", nn::DescribeArchitecture(ckpt->spec()), ", policy version ",
+                     ckpt->counters().policy_version(), " (docs/model.md, \"ONNX\")"));
+    if (!model.ok()) return Fail(model.status());
+    std::string bytes;
+    if (!model->SerializeToString(&bytes)) return Fail(absl::InternalError("cannot serialise the ONNX model"));
+    if (absl::Status s = WriteFileAtomic(out_path, bytes); !s.ok()) return Fail(s);
+    std::fprintf(stderr, "%s: %s, %lld parameters -> %s (ONNX, opset %d)\n", ckpt_path.c_str(),
+                 nn::DescribeArchitecture(ckpt->spec()).c_str(),
+                 static_cast<long long>(ckpt->spec().parameter_count()), out_path.c_str(), nn::kOnnxOpset);
+    return 0;
+  }
   proto::ModelWeights weights;
   *weights.mutable_spec() = ckpt->spec();
   *weights.mutable_parameters() = ckpt->parameters();
@@ -286,11 +301,17 @@ int main(int argc, char** argv) {
       "export", "write a checkpoint's model (ModelWeights: spec with the tensor table, and the flat "
                 "parameters) as JSON, for rebuilding it in another framework (docs/model.md)");
   exp->add_option("checkpoint", exp_ckpt, "checkpoint file")->required()->check(CLI::ExistingFile);
-  exp->add_option("--out", exp_out, "JSON file to write")->required();
+  exp->add_option("--out", exp_out, "file to write")->required();
+  std::string exp_format = "json";
+  exp->add_option("--format", exp_format,
+                  "json (ModelWeights) or onnx (a standard ONNX model, opset 13: obs [N,7,5] -> mean, log_std, "
+                  "value, attention)")
+      ->check(CLI::IsMember({"json", "onnx"}))
+      ->capture_default_str();
 
   CLI11_PARSE(app, argc, argv);
   if (init->parsed()) return avdrl::RunInit(config, seed, out);
   if (inspect->parsed()) return avdrl::RunInspect(ckpt);
-  if (exp->parsed()) return avdrl::RunExport(exp_ckpt, exp_out);
+  if (exp->parsed()) return avdrl::RunExport(exp_ckpt, exp_out, exp_format);
   return avdrl::RunForward(fwd_ckpt, obs, fwd_out);
 }

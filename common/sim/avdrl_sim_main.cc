@@ -19,6 +19,7 @@
 #include "common/sim/scripted_policy.h"
 #include "common/sim/spawn.h"
 #include "common/sim/vec_env.h"
+#include "common/util/csv.h"
 #include "common/util/proto_io.h"
 #include "proto/run.pb.h"
 #include "proto/sim.pb.h"
@@ -69,7 +70,7 @@ struct CheckpointDriver {
 
 int RunRolloutCommand(const std::string& config_path, const std::string& checkpoint_path,
                       uint64_t seed, int episodes, const std::string& policy, double throttle,
-                      double steering) {
+                      double steering, const std::string& obs_path) {
   proto::SimConfig config;
   std::optional<CheckpointDriver> driver;
   if (!checkpoint_path.empty()) {
@@ -100,6 +101,16 @@ int RunRolloutCommand(const std::string& config_path, const std::string& checkpo
   HighwayEnv env(&*params);
   env.Reset(seed);
   Rng policy_rng(seed ^ 0x9e3779b97f4a7c15ULL);
+  // --obs-out: the observation before every policy step, as `replay --obs-out` writes it (the
+  // columns `avdrl-model forward --obs` reads), with the episode.
+  std::ofstream obs_csv;
+  if (!obs_path.empty()) {
+    obs_csv.open(obs_path);
+    if (!obs_csv) return Fail(absl::InvalidArgumentError("cannot open '" + obs_path + "' for writing"));
+    obs_csv << "episode,step";
+    for (int k = 0; k < kObsSize; ++k) obs_csv << ",o" << k;
+    obs_csv << "\n";
+  }
   std::printf("%7s %8s %7s %7s %7s %10s %10s\n", "episode", "return", "length", "crashed",
               "offroad", "distance_m", "speed_mps");
   const auto start = std::chrono::steady_clock::now();
@@ -108,7 +119,14 @@ int RunRolloutCommand(const std::string& config_path, const std::string& checkpo
   int crashes = 0;
   for (int ep = 0; ep < episodes; ++ep) {
     if (ep > 0) env.ResetNext();
-    while (true) {
+    for (int t = 0;; ++t) {
+      if (obs_csv.is_open()) {
+        float o[kObsSize];
+        env.Observe(o);
+        obs_csv << ep << ',' << t;
+        for (int k = 0; k < kObsSize; ++k) obs_csv << ',' << avdrl::FormatDouble17(o[k]);
+        obs_csv << '\n';
+      }
       EgoAction a{throttle, steering};
       if (driver.has_value()) {
         a = driver->Act(env);
@@ -196,6 +214,9 @@ int main(int argc, char** argv) {
   std::string policy = "idm";
   double throttle = 0, steering = 0;
   CLI::App* rollout = app.add_subcommand("rollout", "run whole episodes and print statistics");
+  std::string rollout_obs_out;
+  rollout->add_option("--obs-out", rollout_obs_out,
+                      "also write the observation before every policy step (episode, step, o0..o34) to this CSV");
   rollout->add_option("--config", config, "SimConfig, or a RunConfig whose sim section is used, in protobuf text format (default: built-in)")
       ->check(CLI::ExistingFile);
   rollout->add_option("--seed", seed, "seed of the first episode")->capture_default_str();
@@ -226,7 +247,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (replay->parsed()) return avdrl::sim::RunReplayCommand(scenario, actions, out, obs_out);
   if (rollout->parsed()) {
-    return avdrl::sim::RunRolloutCommand(config, checkpoint, seed, episodes, policy, throttle, steering);
+    return avdrl::sim::RunRolloutCommand(config, checkpoint, seed, episodes, policy, throttle, steering, rollout_obs_out);
   }
   return avdrl::sim::RunBenchCommand(vehicles, lanes, seconds, seed);
 }
