@@ -14,7 +14,7 @@ PACKAGES=(
   libeigen3-dev libzmq3-dev cppzmq-dev libprotobuf-dev protobuf-compiler
   libspdlog-dev zlib1g-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libabsl-dev
   gnuplot-nox graphviz libcairo2-dev ffmpeg chromium
-  libonnx-dev python3-onnx
+  libonnx-dev python3-onnx openssh-server openssh-client
   prometheus-cpp-dev libcivetweb-dev libcurl4-openssl-dev libyaml-cpp-dev
   slurmctld slurmd slurm-client munge iproute2
 )

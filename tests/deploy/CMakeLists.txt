@@ -29,3 +29,10 @@ add_dependencies(deploy_secure_service_test avdrl-evaluator)  # it pulls a check
 add_test(NAME deploy_local_run_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/local_run_test.sh $<TARGET_FILE_DIR:avdrl-learner>)
 set_tests_properties(deploy_local_run_test PROPERTIES LABELS "deploy;slow" TIMEOUT 600)
+
+# deploy/hosts/run.sh over real OpenSSH: two sshd daemons on 127.0.0.1 started by the test (two
+# "hosts"), a short run to its end and a Ctrl-C (about 15 s); skipped without openssh-server.
+# `slow`: the sanitised build would train for minutes.
+add_test(NAME deploy_real_ssh_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/real_ssh_test.sh ${PROJECT_SOURCE_DIR} $<TARGET_FILE_DIR:avdrl-learner>)
+set_tests_properties(deploy_real_ssh_test PROPERTIES LABELS "deploy;ssh;slow" TIMEOUT 300 SKIP_RETURN_CODE 77)
