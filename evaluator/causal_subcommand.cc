@@ -102,6 +102,23 @@ bool IsInsidePath(const fs::path& child, const fs::path& parent) {
   return p == parent.end() && c != child.end();
 }
 
+absl::Status LinkFromRunReport(const fs::path& run_dir, const fs::path& out_dir, const std::string& section_html,
+                               std::string_view begin_marker, std::string_view end_marker) {
+  std::error_code ec;
+  const fs::path run_index = run_dir / kIndexName;
+  if (!IsInsidePath(out_dir, run_dir) || !fs::exists(run_index, ec)) return absl::OkStatus();
+  absl::StatusOr<std::string> html = ReadFile(run_index.string());
+  if (!html.ok()) return html.status();
+  absl::StatusOr<std::string> embedded = EmbedMarkedSection(*html, section_html, begin_marker, end_marker);
+  if (!embedded.ok()) {
+    spdlog::warn("{}: {}; not linked", run_index.string(), std::string(embedded.status().message()));
+    return absl::OkStatus();
+  }
+  if (absl::Status st = WriteOutputFile(run_index.string(), *embedded); !st.ok()) return st;
+  spdlog::info("linked from {}", run_index.string());
+  return absl::OkStatus();
+}
+
 absl::StatusOr<std::string> EmbedCausalSection(const std::string& html, const std::string& section) {
   return EmbedMarkedSection(html, section, kCausalSectionBegin, kCausalSectionEnd);
 }
@@ -186,20 +203,11 @@ absl::Status CausalTraceCommand(const CausalTraceCommandOptions& o, std::ostream
     *out << std::flush;
   }
   // The run's own report, when the output folder is inside the run folder.
-  const fs::path run_index = run_dir / kIndexName;
-  if (IsInsidePath(out_dir, run_dir) && fs::exists(run_index, ec)) {
-    absl::StatusOr<std::string> html = ReadFile(run_index.string());
-    if (!html.ok()) return html.status();
-    const std::string href = fs::path(index).lexically_relative(run_dir).generic_string();
-    absl::StatusOr<std::string> embedded =
-        EmbedCausalSection(*html, RunReportSection(o.analysis, results, href));
-    if (!embedded.ok()) {
-      spdlog::warn("{}: {}; not linked", run_index.string(), std::string(embedded.status().message()));
-    } else if (absl::Status st = WriteOutputFile(run_index.string(), *embedded); !st.ok()) {
-      return st;
-    } else {
-      spdlog::info("linked from {}", run_index.string());
-    }
+  const std::string href = fs::path(index).lexically_relative(run_dir).generic_string();
+  if (absl::Status st = LinkFromRunReport(run_dir, out_dir, RunReportSection(o.analysis, results, href),
+                                          kCausalSectionBegin, kCausalSectionEnd);
+      !st.ok()) {
+    return st;
   }
   spdlog::info("report: {}", index);
   return absl::OkStatus();

@@ -77,7 +77,13 @@ absl::StatusOr<std::string> EmbedMarkedSection(const std::string& html, const st
 // that exists; and whether `child` lies strictly inside `parent` (both normal). The commands that
 // write into a run folder (causal, intervene) use them to decide whether to link the run's report.
 std::filesystem::path NormalPath(const std::filesystem::path& p);
+// When `out_dir` lies inside `run_dir` and RUN_DIR/index.html exists, puts `section_html` (which
+// starts with `begin_marker` and ends with `end_marker`) into that page, replacing an earlier one;
+// a page without </body> is a warning. Errors: reading or writing the page.
 bool IsInsidePath(const std::filesystem::path& child, const std::filesystem::path& parent);
+absl::Status LinkFromRunReport(const std::filesystem::path& run_dir, const std::filesystem::path& out_dir,
+                               const std::string& section_html, std::string_view begin_marker,
+                               std::string_view end_marker);
 
 }  // namespace avdrl::evaluator
 

@@ -101,6 +101,23 @@ sim::EgoAction PolicyDriver::Decide(const sim::HighwayEnv& env, const float* obs
   return sim::EgoAction{step->throttle(), step->steering()};
 }
 
+absl::Status CheckReplayedObservation(const proto::EpisodeTrace& episode, int t, const float* obs) {
+  if (t >= episode.steps_size() || episode.steps(t).observation_size() != sim::kObsSize) {
+    return absl::FailedPreconditionError(absl::StrCat("episode ", episode.episode(), ": the trace has no observation at step ",
+                                                      t, " (", episode.steps_size(), " steps)"));
+  }
+  const auto& recorded = episode.steps(t).observation();
+  for (int i = 0; i < sim::kObsSize; ++i) {
+    if (obs[i] != recorded[i]) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "episode ", episode.episode(), " step ", t, ": the replayed observation differs from the trace's (",
+          sim::kSlotNames[i / sim::kObsCols], " column ", i % sim::kObsCols, ": ", obs[i], " vs ", recorded[i],
+          "); is this the checkpoint and simulator that recorded the trace?"));
+    }
+  }
+  return absl::OkStatus();
+}
+
 uint64_t SplitMix64(uint64_t x) {
   x += 0x9e3779b97f4a7c15ULL;
   x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;

@@ -44,6 +44,12 @@ class PolicyDriver {
   nn::PolicyOutputs<float> out_;
 };
 
+// Whether `obs` (35 floats), re-simulated at step t of `episode`, equals the trace's observation
+// float for float. FailedPrecondition naming the episode, step, slot and column otherwise (another
+// checkpoint or simulator than the one that recorded the trace), or when the trace has no
+// observation at t. Replays (replay.h) and interventions (intervene.h) check every step with it.
+absl::Status CheckReplayedObservation(const proto::EpisodeTrace& episode, int t, const float* obs);
+
 // Plays episode k to its end (termination or the time limit) and returns its trace.
 proto::EpisodeTrace RunEpisode(const EvalPolicy& policy, int k, const EpisodeOptions& options);
 

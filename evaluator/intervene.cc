@@ -197,25 +197,8 @@ absl::StatusOr<std::vector<BranchRecord>> BranchLaneChange(const EvalPolicy& pol
   float obs[sim::kObsSize];
   std::map<int, sim::HighwayEnv> snapshots;
   for (int t = 0; t <= last; ++t) {
-    if (t >= episode.steps_size()) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "episode ", episode.episode(), ": the trace has ", episode.steps_size(),
-          " steps, fewer than the branch point ", last, " needs"));
-    }
     env.Observe(obs);
-    const auto& recorded = episode.steps(t).observation();
-    if (recorded.size() != sim::kObsSize) {
-      return absl::FailedPreconditionError(absl::StrCat("episode ", episode.episode(), " step ", t,
-                                                        ": the trace holds no observation"));
-    }
-    for (int i = 0; i < sim::kObsSize; ++i) {
-      if (obs[i] != recorded[i]) {
-        return absl::FailedPreconditionError(absl::StrCat(
-            "episode ", episode.episode(), " step ", t, ": the replayed observation differs from the trace's (",
-            sim::kSlotNames[i / sim::kObsCols], " column ", i % sim::kObsCols, ": ", obs[i], " vs ",
-            recorded[i], "); is this the checkpoint and simulator that recorded the trace?"));
-      }
-    }
+    if (absl::Status s = CheckReplayedObservation(episode, t, obs); !s.ok()) return s;
     if (points.count(t) > 0) snapshots.emplace(t, env);
     if (t == last) break;
     proto::TraceStep scratch;
@@ -767,27 +750,20 @@ absl::Status InterveneCommand(const InterveneCommandOptions& c, std::ostream* ou
   }
 
   // The run's own report, when the output folder is inside the run folder.
-  const fs::path run_index = run_dir / kIndexName;
-  if (IsInsidePath(out_dir, run_dir) && fs::exists(run_index, ec)) {
-    absl::StatusOr<std::string> html = ReadFile(run_index.string());
-    if (!html.ok()) return html.status();
-    const std::string href = fs::path(index).lexically_relative(run_dir).generic_string();
-    HtmlReport frag("");
-    frag.Section("Interventions");
-    frag.Paragraph(absl::StrFormat(
-        "%d lane changes branched %s s before their points; %d intervened branches "
-        "(written by avdrl-evaluator intervene; rerun it after regenerating this report).",
-        static_cast<int>(events.size()), absl::StrJoin(o.offsets_s, ", "), feasible));
-    frag.Links({{"the interventions report: effects, figures, ICD verdicts", href}});
-    frag.Table(vt);
-    absl::StatusOr<std::string> embedded = EmbedMarkedSection(
-        *html, absl::StrCat(kInterventionSectionBegin, "\n", frag.body(), kInterventionSectionEnd, "\n"),
-        kInterventionSectionBegin, kInterventionSectionEnd);
-    if (!embedded.ok()) {
-      spdlog::warn("{}: {}; not linked", run_index.string(), std::string(embedded.status().message()));
-    } else if (absl::Status st = WriteOutputFile(run_index.string(), *embedded); !st.ok()) {
-      return st;
-    }
+  const std::string href = fs::path(index).lexically_relative(run_dir).generic_string();
+  HtmlReport frag("");
+  frag.Section("Interventions");
+  frag.Paragraph(absl::StrFormat(
+      "%d lane changes branched %s s before their points; %d intervened branches "
+      "(written by avdrl-evaluator intervene; rerun it after regenerating this report).",
+      static_cast<int>(events.size()), absl::StrJoin(o.offsets_s, ", "), feasible));
+  frag.Links({{"the interventions report: effects, figures, ICD verdicts", href}});
+  frag.Table(vt);
+  if (absl::Status st = LinkFromRunReport(
+          run_dir, out_dir, absl::StrCat(kInterventionSectionBegin, "\n", frag.body(), kInterventionSectionEnd, "\n"),
+          kInterventionSectionBegin, kInterventionSectionEnd);
+      !st.ok()) {
+    return st;
   }
   return absl::OkStatus();
 }

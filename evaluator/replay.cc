@@ -128,17 +128,7 @@ absl::StatusOr<Replay> RecordReplay(const EvalPolicy& policy, uint64_t seed, int
   for (int t = 0;; ++t) {
     env.Observe(obs);
     if (check != nullptr) {
-      if (t >= check->steps_size() || check->steps(t).observation_size() != sim::kObsSize) {
-        return absl::FailedPreconditionError(absl::StrCat("episode ", episode, ": the trace ends before step ", t));
-      }
-      for (int i = 0; i < sim::kObsSize; ++i) {
-        if (obs[i] != check->steps(t).observation(i)) {
-          return absl::FailedPreconditionError(absl::StrCat(
-              "episode ", episode, " step ", t,
-              ": the replayed observation differs from the trace's; is this the checkpoint and simulator "
-              "that recorded the trace?"));
-        }
-      }
+      if (absl::Status st = CheckReplayedObservation(*check, t, obs); !st.ok()) return st;
     }
     ReplayStep s;
     s.time_s = env.time_s();
