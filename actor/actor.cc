@@ -100,6 +100,7 @@ absl::Status Actor::Configure(const proto::Welcome& welcome, int requested_envs)
                          config.train().seed() != config_.train().seed();
   config_ = config;
   actor_id_ = welcome.actor_id();
+  registration_ = welcome.registration();
   sequence_ = std::max(sequence_, welcome.next_sequence());
   if (welcome.has_expert()) {
     if (absl::Status s = nn::ValidateModelSpec(welcome.expert().spec()); !s.ok()) return s;
@@ -279,6 +280,7 @@ void Actor::MaybeHeartbeat(bool* lost) {
   proto::Envelope req;
   proto::Heartbeat* hb = req.mutable_heartbeat();
   hb->set_actor_id(actor_id_);
+  hb->set_registration(registration_);
   hb->set_current_version(weights_.version());
   hb->set_env_steps(env_steps_);
   hb->set_steps_per_s(steps_per_s_);
@@ -345,6 +347,7 @@ void Actor::Produce(proto::TrajectoryChunk* chunk) {
   chunk->Clear();
   chunk->set_protocol(service::kProtocolVersion);
   chunk->set_actor_id(actor_id_);
+  chunk->set_registration(registration_);
   chunk->set_sequence(sequence_);
   chunk->set_policy_version(weights_.version());
   chunk->set_phase(weights_.phase());

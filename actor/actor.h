@@ -86,6 +86,7 @@ class Actor {
 
   // From the Welcome.
   uint32_t actor_id_ = 0;
+  uint64_t registration_ = 0;  // Welcome.registration, sent in every heartbeat and chunk
   proto::RunConfig config_;
   int env_begin_ = -1;
   int num_envs_ = 0;

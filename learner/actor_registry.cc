@@ -59,6 +59,9 @@ absl::StatusOr<const ActorInfo*> ActorRegistry::Register(const proto::Hello& hel
   }
   ActorInfo a;
   a.id = id;
+  do {
+    a.registration = tokens_();
+  } while (a.registration == 0);
   a.hostname = hello.hostname();
   a.pid = hello.pid();
   a.env_begin = begin;

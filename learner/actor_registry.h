@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <random>
 #include <map>
 #include <optional>
 #include <string>
@@ -23,6 +24,7 @@ using Clock = std::chrono::steady_clock;
 
 struct ActorInfo {
   uint32_t id = 0;
+  uint64_t registration = 0;  // this registration's token (Welcome.registration), nonzero
   std::string hostname;
   int64_t pid = 0;
   int env_begin = 0;
@@ -67,6 +69,7 @@ class ActorRegistry {
   int total_envs_;
   std::chrono::milliseconds timeout_;
   uint32_t next_id_ = 1;
+  std::mt19937_64 tokens_{std::random_device{}()};  // registration tokens: unpredictable, distinct
   std::map<uint32_t, ActorInfo> alive_;
   std::map<uint32_t, int64_t> sequences_;
 };

@@ -188,6 +188,7 @@ void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& bo
       w->set_trajectory_port(trajectory_port_);
       w->set_weights_port(weights_port_);
       w->set_next_sequence(static_cast<uint64_t>((*a)->last_sequence + 1));
+      w->set_registration((*a)->registration);
       if (state_->expert) *w->mutable_expert() = *state_->expert;
       state_->events.push_back({LearnerEvent::kActorJoined, (*a)->id, {}});
       state_->events_cv.notify_all();
@@ -198,10 +199,15 @@ void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& bo
     case proto::Envelope::kHeartbeat: {
       const proto::Heartbeat& hb = req->heartbeat();
       ActorInfo* a = state_->registry.FindMutable(hb.actor_id());
-      if (a == nullptr) {
+      if (a == nullptr || hb.registration() != a->registration) {
+        // Unknown, or the id now belongs to another registration (this actor was counted dead, or
+        // the learner restarted): the actor registers again, as it does for an unknown id.
         state_->CountReject(Reject::kUnknownActor);
-        reply = service::MakeError(req->request_id(), proto::Error::UNKNOWN_ACTOR,
-                                   absl::StrCat("actor ", hb.actor_id(), " is not registered"));
+        reply = service::MakeError(
+            req->request_id(), proto::Error::UNKNOWN_ACTOR,
+            a == nullptr ? absl::StrCat("actor ", hb.actor_id(), " is not registered")
+                         : absl::StrCat("actor ", hb.actor_id(), "'s registration is no longer valid (the id "
+                                        "belongs to a newer registration)"));
         break;
       }
       a->last_seen = now;
@@ -278,6 +284,10 @@ void LearnerServer::HandleChunk(zmq::message_t& body) {
                  absl::StrCat("trajectory:", service::RejectName(r)));
   };
   if (a == nullptr) return count(Reject::kUnknownActor, "not registered (or expired)");
+  if (c.registration() != a->registration) {
+    return count(Reject::kUnknownActor, "from an earlier registration of this id (the actor was counted dead, or the "
+                                        "learner restarted)");
+  }
   a->last_seen = Clock::now();  // any data is a sign of life
   if (c.env_begin() != a->env_begin || c.num_envs() != a->num_envs) {
     return count(Reject::kWrongRange, absl::StrCat("envs [", c.env_begin(), ", ",

@@ -1,9 +1,13 @@
-# avdrl's binaries on Debian 12 (bookworm), for deploy/k8s/. Build from the repository root:
-#   docker build -f deploy/k8s/Dockerfile -t avdrl:latest .
+# avdrl's binaries on Debian 12 (bookworm), for deploy/k8s/. Both stages build on the base image
+# deploy/k8s/make_base_image.sh makes from Debian's archive (no registry needed). From the
+# repository root:
+#   deploy/k8s/make_base_image.sh
+#   podman build --network host -f deploy/k8s/Dockerfile -t avdrl:latest .
+# (Dockerfile.prebuilt packs the binaries of an existing build/ instead of compiling; docs/deployment.md 4.)
 # The build stage installs scripts/setup.sh's packages and builds portable binaries (no
 # -march=native); the runtime image holds the binaries and the shared libraries they load.
 # Keys and configs are not part of the image: they come from the Secret and the ConfigMap.
-FROM debian:bookworm AS build
+FROM localhost/avdrl-base:bookworm AS build
 WORKDIR /src
 COPY . .
 RUN scripts/setup.sh --deps \
@@ -12,11 +16,11 @@ RUN scripts/setup.sh --deps \
  && cmake --build /build -j"$(nproc)" \
  && cmake --install /build --prefix /opt/avdrl
 
-FROM debian:bookworm-slim
+FROM localhost/avdrl-base:bookworm
 RUN apt-get update -qq \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
       libzmq5 libprotobuf32 libabsl20220623 libspdlog1.10 libfmt9 libprometheus-cpp-core1.0 \
-      libcivetweb1 gnuplot-nox graphviz tini ca-certificates \
+      libcivetweb1 libcairo2 libonnx1 gnuplot-nox graphviz tini ca-certificates \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --gid 10001 avdrl && useradd --uid 10001 --gid 10001 --home-dir /var/lib/avdrl --create-home avdrl
 COPY --from=build /opt/avdrl/bin/ /usr/local/bin/

@@ -36,3 +36,14 @@ set_tests_properties(deploy_local_run_test PROPERTIES LABELS "deploy;slow" TIMEO
 add_test(NAME deploy_real_ssh_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/real_ssh_test.sh ${PROJECT_SOURCE_DIR} $<TARGET_FILE_DIR:avdrl-learner>)
 set_tests_properties(deploy_real_ssh_test PROPERTIES LABELS "deploy;ssh;slow" TIMEOUT 300 SKIP_RETURN_CODE 77)
+
+# The container image and the Kubernetes manifests for real (tests/deploy/container_test.sh, about
+# 1 min once the base image exists; making it with debootstrap takes about 5 min more): podman with
+# runc, the base image from Debian's archive, the image around this build's binaries, a CURVE
+# training run in containers, then deploy/k8s under `podman kube play` (rendered by kubectl
+# kustomize): readiness, 2 actors, a killed actor replaced, the learner pod restarted and resumed
+# from its volume. Root only; skipped without podman, runc, debootstrap or catatonit (.ci/run
+# installs them).
+add_test(NAME deploy_container_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/container_test.sh ${PROJECT_SOURCE_DIR} $<TARGET_FILE_DIR:avdrl-learner>)
+set_tests_properties(deploy_container_test PROPERTIES LABELS "deploy;container;slow" TIMEOUT 1200 SKIP_RETURN_CODE 77)

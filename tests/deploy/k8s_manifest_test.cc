@@ -336,26 +336,38 @@ TEST_F(K8sManifestTest, TheSecretScriptWritesTheKeysThePodsMount) {
   std::filesystem::remove_all(keys);
 }
 
-TEST_F(K8sManifestTest, TheDockerfileBuildsOnDebian12) {
+TEST_F(K8sManifestTest, TheDockerfilesBuildOnTheDebian12BaseImage) {
+  // Both build on the image deploy/k8s/make_base_image.sh makes (deploy_container_test builds the
+  // prebuilt one for real); here: what they say, and that their libraries are what the binaries load.
   const std::string d = testing::ReadText(kDir + "/Dockerfile");
-  EXPECT_THAT(d, HasSubstr("FROM debian:bookworm AS build"));
-  EXPECT_THAT(d, HasSubstr("FROM debian:bookworm-slim"));
+  const std::string pre = testing::ReadText(kDir + "/Dockerfile.prebuilt");
+  EXPECT_THAT(d, HasSubstr("FROM localhost/avdrl-base:bookworm AS build"));
+  EXPECT_THAT(d, HasSubstr("FROM localhost/avdrl-base:bookworm\n"));  // the runtime stage
+  EXPECT_THAT(pre, HasSubstr("FROM localhost/avdrl-base:bookworm\n"));
+  EXPECT_THAT(testing::ReadText(kDir + "/make_base_image.sh"), HasSubstr("localhost/avdrl-base:bookworm"));
   EXPECT_THAT(d, HasSubstr("scripts/setup.sh --deps"));
   EXPECT_THAT(d, HasSubstr("-DAVDRL_NATIVE=OFF"));
   EXPECT_THAT(d, HasSubstr("COPY --from=build /opt/avdrl/bin/ /usr/local/bin/"));
-  EXPECT_THAT(d, HasSubstr("ENTRYPOINT [\"/usr/bin/tini\", \"--\"]"));
-  // The runtime libraries are those the binaries load (checked against this build's ldd).
-  for (const char* lib : {"libzmq5", "libprotobuf32", "libabsl20220623", "libspdlog1.10", "libfmt9",
-                          "libprometheus-cpp-core1.0", "libcivetweb1"}) {
-    EXPECT_THAT(d, HasSubstr(lib));
+  EXPECT_THAT(pre, HasSubstr("COPY bin/ /usr/local/bin/"));
+  for (const std::string* f : {&d, &pre}) {
+    EXPECT_THAT(*f, HasSubstr("ENTRYPOINT [\"/usr/bin/tini\", \"--\"]"));
+    EXPECT_THAT(*f, HasSubstr("USER 10001:10001"));
   }
-  const testing::CommandResult ldd = testing::RunCommand({"/usr/bin/ldd", testing::Bin("avdrl-learner")}, 20s);
-  ASSERT_EQ(ldd.code, 0) << ldd.output;
+  // The runtime libraries are those the binaries load (checked against this build's ldd).
+  std::string ldd_all;
+  for (const char* b : {"avdrl-learner", "avdrl-actor", "avdrl-evaluator", "avdrl-model"}) {
+    const testing::CommandResult ldd = testing::RunCommand({"/usr/bin/ldd", testing::Bin(b)}, 20s);
+    ASSERT_EQ(ldd.code, 0) << ldd.output;
+    ldd_all += ldd.output;
+  }
   for (const auto& [so, pkg] : std::vector<std::pair<std::string, std::string>>{
            {"libzmq.so.5", "libzmq5"}, {"libprotobuf.so.32", "libprotobuf32"}, {"libspdlog.so.1.10", "libspdlog1.10"},
-           {"libprometheus-cpp-core.so.1.0", "libprometheus-cpp-core1.0"}, {"libcivetweb-cpp.so.1", "libcivetweb1"}}) {
-    if (ldd.output.find(so) != std::string::npos) {
+           {"libfmt.so.9", "libfmt9"}, {"libprometheus-cpp-core.so.1.0", "libprometheus-cpp-core1.0"},
+           {"libcivetweb-cpp.so.1", "libcivetweb1"}, {"libcairo.so.2", "libcairo2"}, {"libonnx_proto.so", "libonnx1"},
+           {"libabsl_", "libabsl20220623"}}) {
+    if (ldd_all.find(so) != std::string::npos) {
       EXPECT_THAT(d, HasSubstr(pkg)) << so;
+      EXPECT_THAT(pre, HasSubstr(pkg)) << so;
     }
   }
   EXPECT_TRUE(std::filesystem::exists(kDir + "/Dockerfile.dockerignore"));

@@ -3,6 +3,7 @@
 #include "learner/learner_server.h"
 
 #include <algorithm>
+#include <map>
 #include <sstream>
 #include <thread>
 
@@ -54,13 +55,25 @@ class LearnerServerTest : public ::testing::Test {
     req.mutable_hello()->set_num_envs(envs);
     const proto::Envelope rep = Call(req);
     EXPECT_TRUE(rep.has_welcome()) << rep.DebugString();
+    EXPECT_NE(rep.welcome().registration(), 0u);
+    registrations_[rep.welcome().actor_id()] = rep.welcome().registration();
     return rep.welcome().actor_id();
   }
+
+  // A heartbeat of `actor` with the registration token its Welcome gave (0 when it has none).
+  proto::Envelope Heartbeat(uint32_t actor) {
+    proto::Envelope hb;
+    hb.mutable_heartbeat()->set_actor_id(actor);
+    hb.mutable_heartbeat()->set_registration(registrations_[actor]);
+    return hb;
+  }
+  std::map<uint32_t, uint64_t> registrations_;
 
   proto::TrajectoryChunk Chunk(uint32_t actor, int env_begin, int envs, uint64_t seq) {
     proto::TrajectoryChunk c;
     c.set_protocol(service::kProtocolVersion);
     c.set_actor_id(actor);
+    c.set_registration(registrations_[actor]);
     c.set_sequence(seq);
     c.set_policy_version(3);
     c.set_phase(proto::PHASE_PPO);
@@ -156,9 +169,7 @@ TEST_F(LearnerServerTest, HeartbeatsKeepActorsAliveAndSilentOnesExpire) {
   const uint32_t a = Register(4);
   const uint32_t b = Register(4);
   for (int i = 0; i < 8; ++i) {
-    proto::Envelope hb;
-    hb.mutable_heartbeat()->set_actor_id(b);
-    EXPECT_EQ(Call(hb).heartbeat().current_version(), 3);
+    EXPECT_EQ(Call(Heartbeat(b)).heartbeat().current_version(), 3);
     std::this_thread::sleep_for(100ms);
   }
   ASSERT_TRUE(WaitFor([&] {
@@ -170,6 +181,35 @@ TEST_F(LearnerServerTest, HeartbeatsKeepActorsAliveAndSilentOnesExpire) {
   std::lock_guard<std::mutex> lock(state_->mu);
   EXPECT_EQ(state_->registry.Find(a), nullptr);
   EXPECT_NE(state_->registry.Find(b), nullptr);
+}
+
+TEST_F(LearnerServerTest, AnEarlierRegistrationOfAnIdIsToldToRegisterAgain) {
+  // An actor whose id went to a newer registration (it was counted dead, or the learner restarted)
+  // must not pass for the new holder: its heartbeats get UNKNOWN_ACTOR (so it registers again) and
+  // its chunks are rejected, while the holder's own are served.
+  const uint32_t a = Register(8);
+  {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    state_->active.insert(a);
+  }
+  const uint64_t token = registrations_[a];
+  registrations_[a] = token ^ 1;  // the earlier registration's token
+  const proto::Envelope stale = Call(Heartbeat(a));
+  ASSERT_TRUE(stale.has_error()) << stale.DebugString();
+  EXPECT_EQ(stale.error().code(), proto::Error::UNKNOWN_ACTOR);
+  EXPECT_NE(stale.error().message().find("no longer valid"), std::string::npos) << stale.error().message();
+  Push(Chunk(a, 0, 8, 0));
+  ASSERT_TRUE(WaitFor([&] {  // (WaitFor holds the state's lock)
+    return state_->rejected[static_cast<int>(service::Reject::kUnknownActor)] >= 2;  // heartbeat + chunk
+  }));
+  {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    EXPECT_EQ(Chunks(), 0);
+  }
+  registrations_[a] = token;  // the holder's
+  EXPECT_TRUE(Call(Heartbeat(a)).has_heartbeat());
+  Push(Chunk(a, 0, 8, 0));
+  ASSERT_TRUE(WaitFor([&] { return Chunks() == 1; }));
 }
 
 TEST_F(LearnerServerTest, UnknownActorHeartbeatGetsAnError) {
@@ -370,9 +410,8 @@ TEST_F(LearnerServerTest, StopsReadingChunksWhileTheQueueIsFull) {
   for (uint64_t s = 0; s < 10; ++s) Push(Chunk(a, 0, 8, s));
   ASSERT_TRUE(WaitFor([&] { return Chunks() == 4; }));  // chunk_queue
   std::this_thread::sleep_for(200ms);
-  proto::Envelope hb;  // the control socket stays served while the trajectories wait
-  hb.mutable_heartbeat()->set_actor_id(a);
-  EXPECT_TRUE(Call(hb).has_heartbeat());
+  // The control socket stays served while the trajectories wait.
+  EXPECT_TRUE(Call(Heartbeat(a)).has_heartbeat());
   {
     std::lock_guard<std::mutex> lock(state_->mu);
     EXPECT_EQ(Chunks(), 4);

@@ -414,6 +414,7 @@ TEST_F(ServiceTest, GarbageOnEverySocketIsRejectedCountedAndSurvived) {
   ASSERT_TRUE(welcome.ok() && welcome->has_welcome()) << learner.Log();
   proto::TrajectoryChunk future = unknown;
   future.set_actor_id(welcome->welcome().actor_id());
+  future.set_registration(welcome->welcome().registration());
   future.set_env_begin(welcome->welcome().env_begin());
   future.set_policy_version(1000);
   zmq::message_t m5 = service::ToMessage(future);
