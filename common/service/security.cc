@@ -455,9 +455,18 @@ bool CurveServer::HandleMonitorEvent(const zmq::message_t& event, const zmq::mes
   if (id == ZMQ_EVENT_MONITOR_STOPPED) return false;  // its socket was closed
   if (id == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH) return true;  // a ZAP refusal, logged by HandleZap
   const std::string where = endpoint.to_string();
-  const std::string why = id == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL
-                              ? ProtocolErrorName(value)
-                              : absl::StrCat("handshake failed (", zmq_strerror(static_cast<int>(value)), ")");
+  // A client without keys (NULL mechanism) is reported either way: as a mechanism mismatch when
+  // this side reads the client's greeting first, or as a broken pipe / reset when the client saw
+  // the mismatch first and hung up while this side was still writing its greeting.
+  const bool hung_up = id == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL &&
+                       (static_cast<int>(value) == EPIPE || static_cast<int>(value) == ECONNRESET);
+  const std::string why =
+      id == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL
+          ? ProtocolErrorName(value)
+          : hung_up ? absl::StrCat("the client hung up during the handshake (",
+                                   zmq_strerror(static_cast<int>(value)),
+                                   "; a client without CURVE keys does this)")
+                    : absl::StrCat("handshake failed (", zmq_strerror(static_cast<int>(value)), ")");
   std::lock_guard<std::mutex> lock(mu_);
   ++counts_.failed_handshakes;
   if (ShouldLog(absl::StrCat("hs-", where, "-", value))) {

@@ -110,7 +110,10 @@ TEST_F(SecureServiceTest, OnlyListedKeysGetConfigWeightsOrStatus) {
   }
   const std::string intruder_key = *service::ReadPublicKeyFile(Path("intruder.pub"));
   EXPECT_THAT(learner.Log(), HasSubstr(absl::StrCat("public key ", intruder_key, " is not on the allow-list")));
-  EXPECT_THAT(learner.Log(), HasSubstr("the client does not use CURVE (no key configured)"));
+  // The keyless client: libzmq reports a mechanism mismatch, or a hang-up when the client saw the
+  // mismatch first (a race between the two greetings; security.cc HandleMonitorEvent).
+  EXPECT_THAT(learner.Log(), ::testing::AnyOf(HasSubstr("the client does not use CURVE (no key configured)"),
+                                              HasSubstr("the client hung up during the handshake")));
   EXPECT_GE(Metric("avdrl_learner_auth_total{result=\"refused_key\"}"), 1);
   EXPECT_GE(Metric("avdrl_learner_auth_total{result=\"failed_handshake\"}"), 2);  // plain + confused
   EXPECT_EQ(Metric("avdrl_learner_actors_alive"), 1);
@@ -137,13 +140,16 @@ TEST_F(SecureServiceTest, OnlyListedKeysGetConfigWeightsOrStatus) {
   intruder_setup(sub);
   intruder_setup(push);
   sub.set(zmq::sockopt::subscribe, "");
+  // Counted before the two connect: each is refused at least once. (Whether libzmq reconnects
+  // after a refusal depends on whether the client reads the ZAP error before the server closes
+  // the connection, so more refusals than one each are not guaranteed.)
+  const double refused = Metric("avdrl_learner_auth_total{result=\"refused_key\"}");
   sub.connect(Endpoint(1));
   push.connect(Endpoint(0));
   zmq::message_t junk("\x08\x96\x01\xff\xff", 5);
   (void)push.send(junk, zmq::send_flags::dontwait);  // queued, never delivered
-  const double refused = Metric("avdrl_learner_auth_total{result=\"refused_key\"}");
   const double v0 = Metric("avdrl_learner_policy_version");
-  // Several versions are published while the SUB is refused at least twice more.
+  // Several versions are published while the SUB and the PUSH are refused.
   ASSERT_TRUE(WaitUntil(
       [&] {
         return Metric("avdrl_learner_policy_version") >= v0 + 3 &&
