@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
   app.add_option("sweep", sweep_path, "the sweep file (SweepConfig in protobuf text)")->required()->check(CLI::ExistingFile);
   app.add_option("--out", out, "the sweep's folder (created; an existing one with the same sweep is resumed)")->required();
   app.add_option("--bin", bin, "folder with avdrl-train and avdrl-evaluator (default: this binary's folder)");
-  app.add_option("--parallel", parallel, "trials at once (default: the sweep file's parallel, 0 there = cores)")
+  app.add_option("--parallel", parallel, "trials at once (default: the sweep file's parallel; 0 there = the cores divided by a trial's update threads)")
       ->check(CLI::Range(1, 256));
   app.add_flag("--plan", plan_only, "print the trials and their overrides, run nothing");
   app.add_flag("--report", report_only, "only rewrite results.csv, trials.csv and index.html from the trials' states");
@@ -91,9 +91,11 @@ int main(int argc, char** argv) {
   avdrl::sweep::RunnerOptions options;
   options.sweep_dir = out;
   options.bin_dir = bin.empty() ? SelfDir() : bin;
+  // Default: the cores divided by a trial's update threads (the presets use 2).
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   options.parallel = parallel > 0 ? parallel
                                   : (sweep->parallel() > 0 ? sweep->parallel()
-                                                           : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+                                                           : std::max(1, cores / avdrl::sweep::TrialThreads(*plan)));
   options.stop = &g_stop;
   options.console = &std::cout;
   std::signal(SIGINT, OnSignal);

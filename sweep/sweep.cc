@@ -189,6 +189,16 @@ absl::StatusOr<proto::RunConfig> TrialRunConfig(const SweepPlan& plan, const Tri
   return config;
 }
 
+int TrialThreads(const SweepPlan& plan) {
+  int threads = 1;
+  for (const Trial& t : plan.trials) {
+    absl::StatusOr<proto::RunConfig> c = TrialRunConfig(plan, t);
+    if (!c.ok()) continue;  // PlanSweep has built every trial's config already
+    threads = std::max({threads, c->ppo().num_threads(), c->imitation().num_threads()});
+  }
+  return threads;
+}
+
 absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::string& sweep_file_dir) {
   if (absl::Status s = ValidateSweepConfig(sweep); !s.ok()) return s;
   SweepPlan plan;
@@ -642,6 +652,9 @@ class Runner {
           }
           for (const std::string& s : t.sets) argv.insert(argv.end(), {"--set", s});
           argv.insert(argv.end(), {"--seed", absl::StrCat(t.seed), "--run-dir", run_dir});
+          // The cores left to each trial of `parallel` step its env copies (bit-identical for any count).
+          const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+          argv.insert(argv.end(), {"--collect-threads", absl::StrCat(std::max(1, cores / std::max(1, o_.parallel)))});
           // As rl::StartRun decides: a run dir with any checkpoint is resumed (a kill between the
           // first ckpt-N and latest.pb leaves only the numbered one).
           if (fs::exists(Join(run_dir, "checkpoints/latest.pb")) ||

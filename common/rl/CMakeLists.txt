@@ -17,6 +17,7 @@ avdrl_add_library(avdrl_rl
     ${CMAKE_CURRENT_BINARY_DIR}/presets.cc
     checkpoint.cc
     collector.cc
+    parallel_collector.cc
     config.cc
     gae.cc
     imitation.cc

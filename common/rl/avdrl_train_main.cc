@@ -6,6 +6,8 @@
 #include <iostream>
 #include <memory>
 #include <string>
+#include <thread>
+#include <algorithm>
 
 #include "CLI/CLI.hpp"
 #include "common/rl/config.h"
@@ -57,6 +59,12 @@ int main(int argc, char** argv) {
                  "train.total_env_steps (and so a linear learning-rate schedule) unchanged; "
                  "--resume continues")
       ->check(CLI::NonNegativeNumber);
+  int collect_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  app.add_option("--collect-threads", collect_threads,
+                 "threads that step the env copies (default: the cores; capped at train.num_envs); "
+                 "the run is bit-identical for any value")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
   avdrl::rl::ConfigOverrides overrides;
   avdrl::rl::AddConfigOverrideFlags(&app, &overrides);
   CLI11_PARSE(app, argc, argv);
@@ -93,6 +101,7 @@ int main(int argc, char** argv) {
   options.resume = resume;
   options.stop = &g_stop;
   options.stop_at_env_steps = stop_at_env_steps;
+  options.collect_threads = collect_threads;
   if (absl::Status s = avdrl::rl::RunTraining(*config, options, log); !s.ok()) {
     log->error("{}", s.ToString());
     return 1;

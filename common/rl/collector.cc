@@ -9,7 +9,8 @@ namespace avdrl::rl {
 
 void RolloutCollector::Collect(VectorEnv* env, const PolicyRef& acting, const PolicyRef* labeler,
                                bool deterministic, std::vector<sim::Rng>* noise, int steps,
-                               RolloutBatch* batch, std::vector<sim::FinishedEpisode>* episodes) {
+                               RolloutBatch* batch, std::vector<sim::FinishedEpisode>* episodes,
+                               std::vector<int>* episode_steps) {
   const int envs = env->num_envs();
   AVDRL_CHECK(deterministic || static_cast<int>(noise->size()) == envs);
   const bool label = labeler != nullptr;
@@ -65,6 +66,7 @@ void RolloutCollector::Collect(VectorEnv* env, const PolicyRef& acting, const Po
     }
     const std::vector<sim::FinishedEpisode>& done = env->finished();
     episodes->insert(episodes->end(), done.begin(), done.end());
+    if (episode_steps != nullptr) episode_steps->insert(episode_steps->end(), done.size(), t);
   }
   acting.net->Infer(acting.params, env->observations(), envs, &ws_, &out_);
   std::copy_n(out_.value.data(), envs, batch->last_values.data());

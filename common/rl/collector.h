@@ -32,9 +32,10 @@ class RolloutCollector {
   // Collects `steps` steps into *batch (resized; expert labels iff labeler != null) and appends
   // the episodes that ended to *episodes. `noise` holds one generator per env copy (unused when
   // deterministic). If labeler has the same net and params as acting, its outputs are reused.
+  // When episode_steps is set, it gets the step (0..steps-1) each appended episode ended at.
   void Collect(VectorEnv* env, const PolicyRef& acting, const PolicyRef* labeler,
                bool deterministic, std::vector<sim::Rng>* noise, int steps, RolloutBatch* batch,
-               std::vector<sim::FinishedEpisode>* episodes);
+               std::vector<sim::FinishedEpisode>* episodes, std::vector<int>* episode_steps = nullptr);
 
  private:
   nn::InferenceWorkspace<float> ws_;

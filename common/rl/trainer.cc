@@ -18,6 +18,7 @@
 #include "common/rl/checkpoint.h"
 #include "common/rl/collector.h"
 #include "common/rl/imitation.h"
+#include "common/rl/parallel_collector.h"
 #include "common/rl/ppo.h"
 #include "common/rl/run_start.h"
 #include "common/rl/seeds.h"
@@ -89,14 +90,13 @@ class Training {
   proto::ModelSpec spec_;
   std::optional<nn::PolicyNet<float>> net_;
   std::optional<sim::SimParams> sim_params_;
-  std::optional<SimVectorEnv> env_;
   TrainingState state_;
   // The expert (imitation stage only).
   std::optional<proto::ModelWeights> expert_;
   std::optional<nn::PolicyNet<float>> expert_net_;
   std::vector<float> expert_params_;
 
-  RolloutCollector collector_;
+  std::optional<ParallelCollector> collector_;  // the env copies and their stepping
   RolloutBatch batch_;
   std::vector<sim::FinishedEpisode> finished_;
   EpisodeWindow window_;
@@ -139,7 +139,7 @@ absl::Status Training::Start() {
     expert_net_.emplace(*en);
     expert_params_.assign(expert_->parameters().begin(), expert_->parameters().end());
   }
-  env_.emplace(&*sim_params_, train.num_envs(), env_seed_base);
+  collector_.emplace(&*sim_params_, train.num_envs(), env_seed_base, std::max(1, options_.collect_threads));
 
   const std::string metrics_path = absl::StrCat(options_.run_dir, "/", kMetricsName);
   const bool append = options_.resume && std::filesystem::exists(metrics_path);
@@ -153,8 +153,10 @@ absl::Status Training::Start() {
     log_->info("expert: {}, {} parameters", nn::DescribeArchitecture(expert_->spec()),
                expert_net_->num_params());
   }
-  log_->info("envs: {} x {} steps per update, seed {}", train.num_envs(), train.steps_per_env(),
-             train.seed());
+  log_->info("envs: {} x {} steps per update, seed {}; collection on {} thread(s), updates on {}",
+             train.num_envs(), train.steps_per_env(), train.seed(), collector_->num_threads(),
+             state_.counters.phase() == proto::PHASE_IMITATION ? config_.imitation().num_threads()
+                                                                : config_.ppo().num_threads());
   return absl::OkStatus();
 }
 
@@ -227,7 +229,7 @@ absl::Status Training::ImitationStage() {
   while (state_.counters.imitation_env_steps() < train.imitation_env_steps() && !StopRequested()) {
     const Clock::time_point t0 = Clock::now();
     const PolicyRef student{&*net_, state_.params.data()};
-    collector_.Collect(&*env_, train.dagger() ? student : expert, &expert,
+    collector_->Collect(train.dagger() ? student : expert, &expert,
                        config_.imitation().deterministic_actions(), &state_.noise_rngs,
                        train.steps_per_env(), &batch_, &finished_);
     const Clock::time_point t1 = Clock::now();
@@ -282,7 +284,7 @@ absl::Status Training::PpoStage() {
   const int64_t stage_start_steps = state_.counters.env_steps();
   while (state_.counters.env_steps() < end_steps && !StopRequested()) {
     const Clock::time_point t0 = Clock::now();
-    collector_.Collect(&*env_, PolicyRef{&*net_, state_.params.data()}, nullptr, false,
+    collector_->Collect(PolicyRef{&*net_, state_.params.data()}, nullptr, false,
                        &state_.noise_rngs, train.steps_per_env(), &batch_, &finished_);
     const Clock::time_point t1 = Clock::now();
     state_.counters.set_env_steps(state_.counters.env_steps() + batch_.size());

@@ -53,6 +53,9 @@ struct TrainerOptions {
   // When > 0, stop (with a checkpoint) once this many PPO env steps are done, without changing the
   // run's config: with a constant learning rate the result is the first part of the full run.
   int64_t stop_at_env_steps = 0;
+  // Threads that step the env copies (ParallelCollector; capped at train.num_envs). A speed knob
+  // only: the run is bit-identical for any value.
+  int collect_threads = 1;
 };
 
 // Runs training to the end (or until *stop). REQUIRES: ValidateRunConfig(config) is OK.

@@ -230,6 +230,10 @@ void Traffic::Reindex() {
     for (size_t i = 0; i < order_.size(); ++i) order_[i] = static_cast<int>(i);
   }
   SortOrder();
+  RebuildLanes();
+}
+
+void Traffic::RebuildLanes() {
   const int n_lanes = static_cast<int>(lanes_.size());
   for (auto& lane : lanes_) lane.clear();
   const double half = lane_width_m_ / 2 + kNeighbourMarginM;
@@ -289,42 +293,58 @@ double Traffic::DesiredGap(const SimParams& p, int v, int front) const {
          e.speed_mps * dv / p.idm_two_sqrt_ab;
 }
 
-double Traffic::IdmAcceleration(const SimParams& p, int caller, int v, int front) const {
-  if (v == kNoVehicle) return 0;
+double Traffic::FreeRoadTerm(const SimParams& p, int caller, int v) const {
   const Vehicle& e = vehicles_[v];
   // getattr(v, "target_speed", 0): the plain ego has none, hence v0 = 0 (the MOBIL quirk).
   double v0 = e.kind == VehicleKind::kIdm ? e.target_speed_mps : 0.0;
   v0 = Clip(v0, 0, p.speed_limit_mps);
-  double a = p.idm_comfort_accel_mps2 *
-             (1 - NpPow(std::max(e.speed_mps, 0.0) / std::abs(NotZero(v0)),
-                        vehicles_[caller].idm_delta));
+  return 1 - NpPow(std::max(e.speed_mps, 0.0) / std::abs(NotZero(v0)), vehicles_[caller].idm_delta);
+}
+
+double Traffic::IdmFromFreeTerm(const SimParams& p, int v, int front, double free_term) const {
+  double a = p.idm_comfort_accel_mps2 * free_term;
   if (front != kNoVehicle) {
-    const double d = vehicles_[front].x_m - e.x_m;  // lane_distance_to along a straight lane
+    const double d = vehicles_[front].x_m - vehicles_[v].x_m;  // lane_distance_to along a straight lane
     const double ratio = DesiredGap(p, v, front) / NotZero(d);
     a -= p.idm_comfort_accel_mps2 * NpPow(ratio, 2);
   }
   return a;
 }
 
-bool Traffic::Mobil(const SimParams& p, int i, int candidate_lane) const {
+double Traffic::IdmAcceleration(const SimParams& p, int caller, int v, int front) const {
+  if (v == kNoVehicle) return 0;
+  return IdmFromFreeTerm(p, v, front, FreeRoadTerm(p, caller, v));
+}
+
+bool Traffic::Mobil(const SimParams& p, int i, int candidate_lane, double self_free_term,
+                    OldLaneTerms* old_terms) const {
+  // Each IdmAcceleration of highway-env's mobil(), with the free-road terms shared where the
+  // (caller, vehicle) pair repeats.
   const Neighbours nn = NeighbourVehicles(i, candidate_lane);
-  const double new_following_a = IdmAcceleration(p, i, nn.rear, nn.front);
-  const double new_following_pred_a = IdmAcceleration(p, i, nn.rear, i);
+  const double rear_free = nn.rear != kNoVehicle ? FreeRoadTerm(p, i, nn.rear) : 0;
+  auto rear_accel = [&](int front) { return nn.rear == kNoVehicle ? 0 : IdmFromFreeTerm(p, nn.rear, front, rear_free); };
+  const double new_following_a = rear_accel(nn.front);
+  const double new_following_pred_a = rear_accel(i);
   if (new_following_pred_a < -p.mobil_max_braking_imposed_mps2) return false;
-  const Neighbours old = NeighbourVehicles(i, vehicles_[i].lane);
-  const double self_pred_a = IdmAcceleration(p, i, i, nn.front);
-  // No route on the highway: the acceleration-gain branch.
-  const double self_a = IdmAcceleration(p, i, i, old.front);
-  const double old_following_a = IdmAcceleration(p, i, old.rear, i);
-  const double old_following_pred_a = IdmAcceleration(p, i, old.rear, old.front);
-  const double jerk = self_pred_a - self_a +
+  if (!old_terms->known) {
+    const Neighbours old = NeighbourVehicles(i, vehicles_[i].lane);
+    // No route on the highway: the acceleration-gain branch.
+    old_terms->self_a = IdmFromFreeTerm(p, i, old.front, self_free_term);
+    const double old_rear_free = old.rear != kNoVehicle ? FreeRoadTerm(p, i, old.rear) : 0;
+    old_terms->old_following_a = old.rear == kNoVehicle ? 0 : IdmFromFreeTerm(p, old.rear, i, old_rear_free);
+    old_terms->old_following_pred_a =
+        old.rear == kNoVehicle ? 0 : IdmFromFreeTerm(p, old.rear, old.front, old_rear_free);
+    old_terms->known = true;
+  }
+  const double self_pred_a = IdmFromFreeTerm(p, i, nn.front, self_free_term);
+  const double jerk = self_pred_a - old_terms->self_a +
                       p.mobil_politeness * (new_following_pred_a - new_following_a +
-                                            old_following_pred_a - old_following_a);
+                                            old_terms->old_following_pred_a - old_terms->old_following_a);
   if (jerk < p.mobil_min_accel_gain_mps2) return false;
   return true;
 }
 
-void Traffic::ChangeLanePolicy(const SimParams& p, int i) {
+void Traffic::ChangeLanePolicy(const SimParams& p, int i, double self_free_term) {
   Vehicle& self = vehicles_[i];
   if (self.lane != self.target_lane) {
     // A change is in progress: abort it if another controlled vehicle is changing into the same lane
@@ -346,23 +366,26 @@ void Traffic::ChangeLanePolicy(const SimParams& p, int i) {
   if (!(p.lane_change_delay_s < self.timer_s)) return;  // utils.do_every is strict
   self.timer_s = 0;
   const int lanes[2] = {self.lane - 1, self.lane + 1};  // side_lanes: left (index - 1) first
+  OldLaneTerms old_terms;
   for (const int lane : lanes) {
     if (lane < 0 || lane >= p.lanes_count) continue;
     if (!IsReachableFrom(p, lane, self.x_m, self.y_m)) continue;
     if (std::abs(self.speed_mps) < 1) continue;
-    if (Mobil(p, i, lane)) self.target_lane = lane;  // right, checked last, wins
+    if (Mobil(p, i, lane, self_free_term, &old_terms)) self.target_lane = lane;  // right, checked last, wins
   }
 }
 
 void Traffic::ActIdm(const SimParams& p, int i) {
   if (vehicles_[i].crashed) return;  // the old action stays; clip_actions then brakes
-  if (vehicles_[i].enable_lane_change) ChangeLanePolicy(p, i);
+  // Speeds change only in Step, so i's own free-road term is one number for the whole decision.
+  const double self_free = FreeRoadTerm(p, i, i);
+  if (vehicles_[i].enable_lane_change) ChangeLanePolicy(p, i, self_free);
   Vehicle& self = vehicles_[i];
   const double steering = Clip(SteeringControl(p, self, self.target_lane),
                                -p.max_npc_steering_rad, p.max_npc_steering_rad);
-  double accel = IdmAcceleration(p, i, i, NeighbourVehicles(i, self.lane).front);
+  double accel = IdmFromFreeTerm(p, i, NeighbourVehicles(i, self.lane).front, self_free);
   if (self.lane != self.target_lane) {
-    const double target_accel = IdmAcceleration(p, i, i, NeighbourVehicles(i, self.target_lane).front);
+    const double target_accel = IdmFromFreeTerm(p, i, NeighbourVehicles(i, self.target_lane).front, self_free);
     accel = target_accel < accel ? target_accel : accel;
   }
   self.steering_rad = steering;
@@ -425,8 +448,8 @@ void Traffic::Step(const SimParams& p, double dt_s) {
     v.lane = ClosestLane(p, v.x_m, v.y_m, v.heading_rad);
   }
   SortOrder();
-  HandleCollisions(p, dt_s);
-  Reindex();
+  HandleCollisions(p, dt_s);  // moves nothing: order_ stays sorted
+  RebuildLanes();
 }
 
 }  // namespace avdrl::sim

@@ -110,11 +110,27 @@ class Traffic {
     int vehicle;
   };
 
+  // IDM's free-road term 1 - (v / v0)^delta of vehicle v (not kNoVehicle) with caller's delta,
+  // and the acceleration built from it: IdmAcceleration(caller, v, front) ==
+  // IdmFromFreeTerm(v, front, FreeRoadTerm(caller, v)) bit for bit. Within one Act phase no speed
+  // changes, so the term is computed once per (caller, v) where highway-env computes it repeatedly.
+  double FreeRoadTerm(const SimParams& params, int caller, int v) const;
+  double IdmFromFreeTerm(const SimParams& params, int v, int front, double free_term) const;
+
+  // MOBIL's old-lane terms, the same for both candidate lanes; computed on first use.
+  struct OldLaneTerms {
+    bool known = false;
+    double self_a = 0, old_following_a = 0, old_following_pred_a = 0;
+  };
+
   void ActIdm(const SimParams& params, int i);
-  void ChangeLanePolicy(const SimParams& params, int i);
-  bool Mobil(const SimParams& params, int i, int candidate_lane) const;
+  void ChangeLanePolicy(const SimParams& params, int i, double self_free_term);
+  bool Mobil(const SimParams& params, int i, int candidate_lane, double self_free_term,
+             OldLaneTerms* old_terms) const;
   void HandleCollisions(const SimParams& params, double dt_s);
   void SortOrder();
+  // The per-lane member lists from order_ (REQUIRES: order_ sorted and sized).
+  void RebuildLanes();
 
   std::vector<Vehicle> vehicles_;
   std::vector<std::vector<LaneEntry>> lanes_;  // per lane, members sorted by (x, vehicle index)

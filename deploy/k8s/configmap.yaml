@@ -59,7 +59,15 @@ data:
       max_grad_norm: 0.5
       target_kl: 0              # off
       adam_eps: 1e-5
-      num_threads: 1
+      # Both cores in the update (the actors wait meanwhile in synchronous mode): each minibatch's
+      # gradient in two halves added in a fixed order (docs/training.md section 5). Results depend
+      # on the thread count, never on timing.
+      num_threads: 2
+    }
+
+    # The imitation stage (when train.expert_checkpoint is set) on both cores too.
+    imitation {
+      num_threads: 2
     }
 
     # 8 copies x 256 steps = 2048 samples per update (SB3's n_steps with one env); the paper trains

@@ -221,6 +221,42 @@ TEST_F(ServiceTest, SynchronousRunIsReproducibleAndEqualsAvdrlTrain) {
   EXPECT_TRUE(init.ok() || init.status().code() == absl::StatusCode::kNotFound);
 }
 
+// The presets' layout: updates on 2 threads (imitation and PPO), avdrl-train collecting on 2 and
+// 3 threads, the service with 1, 2 and 4 actors: all bit-identical.
+TEST_F(ServiceTest, TwoThreadUpdatesEqualAvdrlTrainForOneTwoAndFourActors) {
+  const std::string config = WriteConfig("c2", "seed: 6 num_envs: 4 steps_per_env: 32 total_env_steps: 512");
+  {
+    std::ifstream in(config);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string from = "ppo { num_epochs: 2 }";
+    ASSERT_NE(text.find(from), std::string::npos);
+    text.replace(text.find(from), from.size(), "ppo { num_epochs: 2 num_threads: 2 }");
+    std::ofstream(config) << text;
+  }
+  absl::StatusOr<proto::RunConfig> rc = rl::LoadRunConfig(config);
+  ASSERT_TRUE(rc.ok()) << rc.status();
+  ASSERT_EQ(rc->ppo().num_threads(), 2);
+  auto log = std::make_shared<spdlog::logger>("t", std::make_shared<spdlog::sinks::null_sink_mt>());
+  for (const int collect_threads : {2, 3}) {
+    rl::TrainerOptions opts;
+    opts.run_dir = absl::StrCat(dir_, "/train", collect_threads);
+    opts.collect_threads = collect_threads;
+    ASSERT_TRUE(rl::RunTraining(*rc, opts, log).ok());
+  }
+  const std::vector<float> want = FinalParams("train2");
+  ASSERT_FALSE(want.empty());
+  EXPECT_EQ(want, FinalParams("train3"));
+  for (const int actors : {1, 2, 4}) {
+    const std::string run = absl::StrCat("actors", actors);
+    Process learner = Learner(config, run);
+    std::vector<Process> as;
+    for (int k = 0; k < actors; ++k) as.push_back(Actor(4 / actors, absl::StrCat(run, ".actor", k)));
+    ASSERT_EQ(learner.Wait(60s), 0) << learner.Log();
+    for (Process& a : as) EXPECT_EQ(a.Wait(10s), 0) << a.Log();
+    EXPECT_EQ(FinalParams(run), want) << actors << " actor(s)";
+  }
+}
+
 // With observation normalisation the learner and avdrl-train go through the same update
 // (rl::UpdateWithObsNormalizer): still bit-identical, statistics included.
 TEST_F(ServiceTest, ObservationNormalisationThroughTheServiceEqualsAvdrlTrain) {

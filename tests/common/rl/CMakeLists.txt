@@ -2,6 +2,7 @@ avdrl_add_test(avdrl_rl_test
   SOURCES
     checkpoint_test.cc
     collector_test.cc
+    parallel_collector_test.cc
     config_test.cc
     gae_test.cc
     imitation_test.cc

@@ -1,0 +1,87 @@
+#include "common/rl/parallel_collector.h"
+
+#include <algorithm>
+
+#include "common/nn/check.h"
+
+namespace avdrl::rl {
+namespace {
+
+// Copies rows [0, n) of a group's per-step array (T x n rows of `width`) into rows [begin, begin + n)
+// of the merged one (T x E rows).
+template <typename T>
+void MergeStepMajor(const std::vector<T>& part, int steps, int n, int begin, int envs, int width,
+                    std::vector<T>* merged) {
+  for (int t = 0; t < steps; ++t) {
+    std::copy_n(part.data() + (int64_t{t} * n) * width, static_cast<size_t>(n) * width,
+                merged->data() + (int64_t{t} * envs + begin) * width);
+  }
+}
+
+}  // namespace
+
+ParallelCollector::ParallelCollector(const sim::SimParams* params, int num_envs, uint64_t seed_base,
+                                     int threads)
+    : num_envs_(num_envs), runner_(std::max(1, std::min(threads, num_envs))) {
+  AVDRL_CHECK(num_envs >= 1 && threads >= 1);
+  const int parts = runner_.num_parts();
+  groups_.resize(static_cast<size_t>(parts));
+  for (int g = 0; g < parts; ++g) {
+    Group& group = groups_[g];
+    // Contiguous and as even as possible: the first (E mod P) groups get one more copy.
+    group.begin = g * (num_envs / parts) + std::min(g, num_envs % parts);
+    group.end = group.begin + num_envs / parts + (g < num_envs % parts ? 1 : 0);
+    group.env = std::make_unique<SimVectorEnv>(params, group.end - group.begin, seed_base + group.begin);
+  }
+}
+
+void ParallelCollector::Collect(const PolicyRef& acting, const PolicyRef* labeler, bool deterministic,
+                                std::vector<sim::Rng>* noise, int steps, RolloutBatch* batch,
+                                std::vector<sim::FinishedEpisode>* episodes) {
+  AVDRL_CHECK(deterministic || static_cast<int>(noise->size()) == num_envs_);
+  for (Group& g : groups_) {
+    g.noise.clear();
+    if (!deterministic) g.noise.assign(noise->begin() + g.begin, noise->begin() + g.end);
+    g.episodes.clear();
+    g.episode_steps.clear();
+  }
+  runner_.Run([&](int part) {
+    Group& g = groups_[part];
+    g.collector.Collect(g.env.get(), acting, labeler, deterministic, &g.noise, steps, &g.batch, &g.episodes,
+                        &g.episode_steps);
+  });
+  const bool label = labeler != nullptr;
+  batch->Resize(steps, num_envs_, label);
+  for (Group& g : groups_) {
+    const int n = g.end - g.begin;
+    if (!deterministic) std::copy(g.noise.begin(), g.noise.end(), noise->begin() + g.begin);
+    MergeStepMajor(g.batch.observations, steps, n, g.begin, num_envs_, kObsSize, &batch->observations);
+    MergeStepMajor(g.batch.actions, steps, n, g.begin, num_envs_, kActionDim, &batch->actions);
+    MergeStepMajor(g.batch.log_probs, steps, n, g.begin, num_envs_, 1, &batch->log_probs);
+    MergeStepMajor(g.batch.values, steps, n, g.begin, num_envs_, 1, &batch->values);
+    MergeStepMajor(g.batch.rewards, steps, n, g.begin, num_envs_, 1, &batch->rewards);
+    MergeStepMajor(g.batch.terminated, steps, n, g.begin, num_envs_, 1, &batch->terminated);
+    MergeStepMajor(g.batch.truncated, steps, n, g.begin, num_envs_, 1, &batch->truncated);
+    MergeStepMajor(g.batch.final_values, steps, n, g.begin, num_envs_, 1, &batch->final_values);
+    std::copy(g.batch.last_values.begin(), g.batch.last_values.end(), batch->last_values.begin() + g.begin);
+    if (label) {
+      MergeStepMajor(g.batch.expert_means, steps, n, g.begin, num_envs_, kActionDim, &batch->expert_means);
+      MergeStepMajor(g.batch.expert_values, steps, n, g.begin, num_envs_, 1, &batch->expert_values);
+    }
+  }
+  // Episodes in the order one collector appends them: by step, then by copy (groups are in copy
+  // order and each group's episodes of one step are in copy order).
+  std::vector<size_t> next(groups_.size(), 0);
+  for (int t = 0; t < steps; ++t) {
+    for (size_t gi = 0; gi < groups_.size(); ++gi) {
+      Group& g = groups_[gi];
+      for (; next[gi] < g.episodes.size() && g.episode_steps[next[gi]] == t; ++next[gi]) {
+        sim::FinishedEpisode e = g.episodes[next[gi]];
+        e.env += g.begin;
+        episodes->push_back(e);
+      }
+    }
+  }
+}
+
+}  // namespace avdrl::rl
