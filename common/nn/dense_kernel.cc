@@ -44,6 +44,19 @@ inline float ActivateScalar(Activation act, float v) {
   return Eigen::internal::pfirst(ActivatePacket(act, Eigen::internal::pset1<Packet>(v)));
 }
 
+// Left alone, GCC folds the weight loads into the FMAs, loading each weight packet once per column
+// (kCols times per k) instead of once: the loop then waits on the load ports, not the FMA units.
+// An empty asm that "modifies" the packet pins it to a register. No effect on the results.
+inline void KeepInRegister(Packet& v) {
+#if defined(__AVX512F__)
+  asm("" : "+v"(v));
+#elif defined(__x86_64__) || defined(__i386__)
+  asm("" : "+x"(v));
+#else
+  (void)v;
+#endif
+}
+
 // The operands of one MatMul call.
 struct Operands {
   const float* a;  // (rows x inner), column-major, leading dimension lda
@@ -82,7 +95,10 @@ void Block(const Operands& op, int col0, int row0) {
   for (int k = 0; k < op.inner; ++k) {
     const float* acol = op.a + k * op.lda + row0;
     Packet ap[kPackets];
-    for (int p = 0; p < kPackets; ++p) ap[p] = Eigen::internal::ploadu<Packet>(acol + p * kLanes);
+    for (int p = 0; p < kPackets; ++p) {
+      ap[p] = Eigen::internal::ploadu<Packet>(acol + p * kLanes);
+      KeepInRegister(ap[p]);
+    }
     const float* xk = x + k * op.x_inner;
     for (int c = 0; c < kCols; ++c) {
       const Packet xb = pset1<Packet>(xk[c * op.x_col]);
