@@ -8,7 +8,7 @@
 # through the service.
 #
 #   deploy/bench/train_speed.sh [--steps 131072] [--preset paper] [--repeats 1] [--full]
-#                               [--expert docs/reproduction/checkpoints/baseline.pb]
+#                               [--expert docs/reproduction/checkpoints/baseline.pb] [--bin build/bin]
 #
 # With --repeats N every row is run N times and the median is printed. Run it on an idle machine:
 # the figures are wall-clock rates.
@@ -29,6 +29,7 @@ while (($#)); do
     --preset) [ $# -ge 2 ] || die "--preset needs a value"; preset=$2; shift 2 ;;
     --repeats) [ $# -ge 2 ] || die "--repeats needs a value"; repeats=$2; shift 2 ;;
     --expert) [ $# -ge 2 ] || die "--expert needs a value"; expert=$2; shift 2 ;;
+    --bin) [ $# -ge 2 ] || die "--bin needs a value"; bin=$(cd "$2" && pwd) || die "no folder '$2'"; shift 2 ;;
     --full) full=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown argument '$1' (see --help)" ;;
@@ -64,7 +65,7 @@ timed_run() {
       { cat "$work/last.log" >&2; die "avdrl-train failed"; }
   else
     port=$((port + 10))
-    "$here/deploy/local/run.sh" --preset "$preset" "${sets[@]}" --no-eval --port-base "$port" \
+    "$here/deploy/local/run.sh" --bin "$bin" --preset "$preset" "${sets[@]}" --no-eval --port-base "$port" \
       --run-dir "$dir" >"$work/last.log" 2>&1 || { cat "$work/last.log" >&2; die "deploy/local/run.sh failed"; }
   fi
   t1=$(now)

@@ -30,6 +30,12 @@ add_test(NAME deploy_local_run_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/local_run_test.sh $<TARGET_FILE_DIR:avdrl-learner>)
 set_tests_properties(deploy_local_run_test PROPERTIES LABELS "deploy;slow" TIMEOUT 600)
 
+# deploy/bench/train_speed.sh on a tiny budget (about 15 s): its table and its argument errors.
+# `slow`: the sanitised build would train for minutes.
+add_test(NAME deploy_train_speed_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_speed_test.sh $<TARGET_FILE_DIR:avdrl-learner>)
+set_tests_properties(deploy_train_speed_test PROPERTIES LABELS "deploy;slow" TIMEOUT 300)
+
 # deploy/hosts/run.sh over real OpenSSH: two sshd daemons on 127.0.0.1 started by the test (two
 # "hosts"), a short run to its end and a Ctrl-C (about 15 s); skipped without openssh-server.
 # `slow`: the sanitised build would train for minutes.
