@@ -14,7 +14,6 @@
 #include "common/util/files.h"
 #include "common/util/proto_io.h"
 #include "evaluator/html_report.h"
-#include "evaluator/output_file.h"
 #include "evaluator/trace_io.h"
 #include "spdlog/spdlog.h"
 
@@ -114,7 +113,7 @@ absl::Status LinkFromRunReport(const fs::path& run_dir, const fs::path& out_dir,
     spdlog::warn("{}: {}; not linked", run_index.string(), std::string(embedded.status().message()));
     return absl::OkStatus();
   }
-  if (absl::Status st = WriteOutputFile(run_index.string(), *embedded); !st.ok()) return st;
+  if (absl::Status st = WriteFileAtomic(run_index.string(), *embedded); !st.ok()) return st;
   spdlog::info("linked from {}", run_index.string());
   return absl::OkStatus();
 }
@@ -189,7 +188,7 @@ absl::Status CausalTraceCommand(const CausalTraceCommandOptions& o, std::ostream
     return st;
   }
   const std::string index = (out_dir / kIndexName).string();
-  if (absl::Status st = WriteOutputFile(index, report.Render()); !st.ok()) return st;
+  if (absl::Status st = WriteFileAtomic(index, report.Render()); !st.ok()) return st;
 
   if (out != nullptr) {
     *out << absl::StrFormat("causal: %s, %d episodes, head %d, alpha %g, %s correlation\n", label,

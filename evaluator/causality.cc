@@ -16,7 +16,7 @@
 #include "common/util/csv.h"
 #include "evaluator/gnuplot.h"
 #include "evaluator/metrics.h"
-#include "evaluator/output_file.h"
+#include "common/util/files.h"
 #include "spdlog/spdlog.h"
 
 namespace avdrl::evaluator {
@@ -382,7 +382,7 @@ std::string CausalEdgesCsv(const std::vector<SubtypeCausality>& results) {
 namespace {
 
 absl::Status Write(const fs::path& dir, const std::string& name, const std::string& text) {
-  return WriteOutputFile((dir / name).string(), text);
+  return WriteFileAtomic((dir / name).string(), text);
 }
 
 std::string SamplesCsv(const CausalCollector& c, const SubtypeCausality& r) {

@@ -15,7 +15,7 @@
 #include "common/rl/presets.h"
 #include "common/service/control_client.h"
 #include "common/util/csv.h"
-#include "evaluator/output_file.h"
+#include "common/util/files.h"
 #include "common/util/proto_io.h"
 #include "evaluator/episode_runner.h"
 #include "evaluator/html_report.h"
@@ -78,11 +78,11 @@ struct RunOutputs {
 
 absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& dir, std::ostream* out) {
   const Summary summary = Summarise(r.metrics, r.ttc_cap_s);
-  if (absl::Status st = WriteOutputFile(Path(dir, kEpisodesFileName), EpisodesCsv(r.metrics)); !st.ok()) return st;
-  if (absl::Status st = WriteOutputFile(Path(dir, kSummaryFileName), SummaryJson(summary, r.info)); !st.ok()) return st;
+  if (absl::Status st = WriteFileAtomic(Path(dir, kEpisodesFileName), EpisodesCsv(r.metrics)); !st.ok()) return st;
+  if (absl::Status st = WriteFileAtomic(Path(dir, kSummaryFileName), SummaryJson(summary, r.info)); !st.ok()) return st;
   std::string info_text;
   google::protobuf::TextFormat::PrintToString(r.info, &info_text);
-  if (absl::Status st = WriteOutputFile(Path(dir, kRunInfoFileName), info_text); !st.ok()) return st;
+  if (absl::Status st = WriteFileAtomic(Path(dir, kRunInfoFileName), info_text); !st.ok()) return st;
 
   FigureRenderer renderer(r.gnuplot);
   if (!renderer.available()) {
@@ -124,7 +124,7 @@ absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& 
   self.label = r.info.label();
   self.episodes = r.metrics;
   const std::string fig_csv = "fig6_metrics.csv";
-  if (absl::Status st = WriteOutputFile(Path(dir, fig_csv), Figure6Csv({self}, r.ttc_cap_s)); !st.ok()) return st;
+  if (absl::Status st = WriteFileAtomic(Path(dir, fig_csv), Figure6Csv({self}, r.ttc_cap_s)); !st.ok()) return st;
   Figure fig;
   fig.name = "metrics";
   fig.title = "Driving metrics per episode";
@@ -159,7 +159,7 @@ absl::StatusOr<Summary> WriteRunOutputs(const RunOutputs& r, const std::string& 
       return st;
     }
   }
-  if (absl::Status st = WriteOutputFile(Path(dir, kReportFileName), report.Render()); !st.ok()) return st;
+  if (absl::Status st = WriteFileAtomic(Path(dir, kReportFileName), report.Render()); !st.ok()) return st;
   if (out != nullptr) *out << SummaryTable(summary, r.info.label());
   return summary;
 }
@@ -374,7 +374,7 @@ absl::Status WriteCurve(const std::string& dir, const std::vector<std::vector<do
     for (double v : row) cells.push_back(FormatDouble17(v));
     absl::StrAppend(&csv, absl::StrJoin(cells, ","), "\n");
   }
-  if (absl::Status st = WriteOutputFile(Path(dir, kCurveFileName), csv); !st.ok()) return st;
+  if (absl::Status st = WriteFileAtomic(Path(dir, kCurveFileName), csv); !st.ok()) return st;
   // Figure: four metrics against the training steps, with their intervals.
   const std::vector<std::string> cols = CurveColumns();
   auto col = [&](const std::string& name) {
@@ -416,7 +416,7 @@ absl::Status WriteCurve(const std::string& dir, const std::vector<std::vector<do
   report.Table(t);
   report.Section("Per-checkpoint reports");
   report.Links(links);
-  return WriteOutputFile(Path(dir, kReportFileName), report.Render());
+  return WriteFileAtomic(Path(dir, kReportFileName), report.Render());
 }
 
 // Waits `d`, returning early (true) when a stop is requested.

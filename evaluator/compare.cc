@@ -5,7 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "evaluator/output_file.h"
+#include "common/util/files.h"
 #include "common/util/proto_io.h"
 #include "evaluator/html_report.h"
 #include "google/protobuf/util/message_differencer.h"
@@ -132,7 +132,7 @@ absl::Status WriteComparison(std::vector<RunResult> runs, const std::string& out
   if (ec) return absl::InternalError(absl::StrCat("cannot create '", out_dir, "': ", ec.message()));
   const double cap = options.ttc_cap_s;
   auto write = [&](const std::string& name, const std::string& text) {
-    return WriteOutputFile((std::filesystem::path(out_dir) / name).string(), text);
+    return WriteFileAtomic((std::filesystem::path(out_dir) / name).string(), text);
   };
 
   // Warnings: runs that did not face the same scenes.

@@ -17,7 +17,6 @@ avdrl_add_library(avdrl_evaluator
     intervene.cc
     lane_change.cc
     metrics.cc
-    output_file.cc
     progress.cc
     replay.cc
     stats.cc

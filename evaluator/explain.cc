@@ -7,7 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "evaluator/output_file.h"
+#include "common/util/files.h"
 #include "evaluator/metrics.h"
 
 namespace avdrl::evaluator {
@@ -40,7 +40,7 @@ std::string EmptyPanel(const std::string& title, const std::string& note) {
 }
 
 absl::Status Write(const std::string& dir, const std::string& name, const std::string& text) {
-  return WriteOutputFile((std::filesystem::path(dir) / name).string(), text);
+  return WriteFileAtomic((std::filesystem::path(dir) / name).string(), text);
 }
 
 }  // namespace

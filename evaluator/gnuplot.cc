@@ -14,7 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "evaluator/output_file.h"
+#include "common/util/files.h"
 
 extern char** environ;
 
@@ -112,7 +112,7 @@ absl::Status FigureRenderer::Render(const std::string& dir, const std::string& c
                                     FigureSize size, Figure* figure) {
   const std::string script = absl::StrCat(figure->name, ".gp");
   const std::string script_path = (std::filesystem::path(dir) / script).string();
-  if (absl::Status st = WriteOutputFile(script_path, commands); !st.ok()) {
+  if (absl::Status st = WriteFileAtomic(script_path, commands); !st.ok()) {
     figure->error = std::string(st.message());
     return st;
   }

@@ -24,7 +24,6 @@
 #include "evaluator/gnuplot.h"
 #include "evaluator/html_report.h"
 #include "evaluator/metrics.h"
-#include "evaluator/output_file.h"
 #include "evaluator/progress.h"
 #include "spdlog/spdlog.h"
 
@@ -531,7 +530,7 @@ absl::Status SlotFigure(FigureRenderer* renderer, const std::string& dir, const 
     if (any) absl::StrAppend(&data, row, "\n");
   }
   const std::string csv = name + ".csv";
-  if (absl::Status s = WriteOutputFile((fs::path(dir) / csv).string(), data); !s.ok()) return s;
+  if (absl::Status s = WriteFileAtomic((fs::path(dir) / csv).string(), data); !s.ok()) return s;
   figure->name = name;
   figure->title = absl::StrFormat("%s: lane change changed by the intervention (%g s before)",
                                   LaneChangeTypeTitle(type), o.verdict_offset_s);
@@ -623,8 +622,8 @@ absl::Status InterveneCommand(const InterveneCommandOptions& c, std::ostream* ou
   fs::create_directories(out_dir, ec);
   if (ec) return absl::InternalError(absl::StrCat("cannot create '", c.out_dir, "': ", ec.message()));
   const std::string dir = out_dir.string();
-  if (absl::Status s = WriteOutputFile((out_dir / "branches.csv").string(), BranchesCsv(*branches, heads)); !s.ok()) return s;
-  if (absl::Status s = WriteOutputFile((out_dir / "effects.csv").string(), EffectsCsv(effects, heads)); !s.ok()) return s;
+  if (absl::Status s = WriteFileAtomic((out_dir / "branches.csv").string(), BranchesCsv(*branches, heads)); !s.ok()) return s;
+  if (absl::Status s = WriteFileAtomic((out_dir / "effects.csv").string(), EffectsCsv(effects, heads)); !s.ok()) return s;
 
   // ICD (spatial and temporal) per chosen head, its graphs, and the verdicts on its ego edges.
   std::vector<IcdVerdict> verdicts;
@@ -653,7 +652,7 @@ absl::Status InterveneCommand(const InterveneCommandOptions& c, std::ostream* ou
       for (IcdVerdict& v : JudgeIcdEdges(effects, h, r.type, lines, o)) verdicts.push_back(std::move(v));
     }
   }
-  if (absl::Status s = WriteOutputFile((out_dir / "icd_verdicts.csv").string(), VerdictsCsv(verdicts)); !s.ok()) return s;
+  if (absl::Status s = WriteFileAtomic((out_dir / "icd_verdicts.csv").string(), VerdictsCsv(verdicts)); !s.ok()) return s;
 
   // The report.
   int feasible = 0, infeasible = 0, controls = 0;
@@ -737,7 +736,7 @@ absl::Status InterveneCommand(const InterveneCommandOptions& c, std::ostream* ou
     report.Table(t);
   }
   const std::string index = (out_dir / kIndexName).string();
-  if (absl::Status s = WriteOutputFile(index, report.Render()); !s.ok()) return s;
+  if (absl::Status s = WriteFileAtomic(index, report.Render()); !s.ok()) return s;
 
   if (out != nullptr) {
     *out << absl::StrFormat("intervene: %d lane changes, %d branches (%d infeasible), %d ICD edges judged\n",

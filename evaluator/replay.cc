@@ -15,7 +15,7 @@
 #include "evaluator/gnuplot.h"
 #include "evaluator/html_report.h"
 #include "evaluator/metrics.h"
-#include "evaluator/output_file.h"
+#include "common/util/files.h"
 #include "evaluator/trace_io.h"
 
 namespace avdrl::evaluator {
@@ -538,7 +538,7 @@ absl::Status WriteReplayFiles(const Replay& r, const std::string& dir, const std
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) return absl::InternalError(absl::StrCat("cannot create '", dir, "': ", ec.message()));
-  if (absl::Status s = WriteOutputFile((fs::path(dir) / (name + ".html")).string(), ReplayHtml(r)); !s.ok()) {
+  if (absl::Status s = WriteFileAtomic((fs::path(dir) / (name + ".html")).string(), ReplayHtml(r)); !s.ok()) {
     return s;
   }
   if (!mp4) return absl::OkStatus();

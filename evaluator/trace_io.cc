@@ -41,7 +41,7 @@ absl::StatusOr<std::unique_ptr<TraceWriter>> TraceWriter::Open(const std::string
                                                                proto::TraceHeader header) {
   header.set_magic(kTraceMagic);
   header.set_format_version(proto::TRACE_FORMAT_CURRENT);
-  absl::StatusOr<std::unique_ptr<StreamingFile>> file = StreamingFile::Create(path);
+  absl::StatusOr<std::unique_ptr<AtomicFile>> file = AtomicFile::Create(path);
   if (!file.ok()) return file.status();
   std::unique_ptr<TraceWriter> w(new TraceWriter(std::move(*file)));
   absl::StatusOr<std::string> bytes = Delimited(header);
@@ -231,7 +231,7 @@ void AppendTraceCsvRows(const proto::EpisodeTrace& ep, int heads, std::string* o
 absl::Status ExportTraceCsv(const std::string& trace_path, const std::string& csv_path) {
   absl::StatusOr<std::unique_ptr<TraceReader>> reader = TraceReader::Open(trace_path);
   if (!reader.ok()) return reader.status();
-  absl::StatusOr<std::unique_ptr<StreamingFile>> file = StreamingFile::Create(csv_path);
+  absl::StatusOr<std::unique_ptr<AtomicFile>> file = AtomicFile::Create(csv_path);
   if (!file.ok()) return file.status();
   const int heads = (*reader)->header().attention_heads();
   std::string buf = absl::StrCat(absl::StrJoin(TraceCsvColumns(heads), ","), "\n");

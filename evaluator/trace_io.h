@@ -10,7 +10,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "evaluator/output_file.h"
+#include "common/util/files.h"
 #include "proto/eval.pb.h"
 
 namespace avdrl::evaluator {
@@ -29,8 +29,8 @@ class TraceWriter {
   absl::Status Close();
 
  private:
-  explicit TraceWriter(std::unique_ptr<StreamingFile> file) : file_(std::move(file)) {}
-  std::unique_ptr<StreamingFile> file_;
+  explicit TraceWriter(std::unique_ptr<AtomicFile> file) : file_(std::move(file)) {}
+  std::unique_ptr<AtomicFile> file_;
 };
 
 // Reads a trace file: the header on Open, then the episodes one at a time (constant memory).

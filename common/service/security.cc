@@ -73,24 +73,6 @@ std::string CertValue(absl::string_view line, absl::string_view name) {
 }
 
 // Writes `contents` to `path` through a temporary file with `mode`, fsync and rename.
-absl::Status WriteWithMode(const std::string& path, const std::string& contents, mode_t mode) {
-  const std::string tmp = absl::StrCat(path, ".tmp.", getpid());
-  const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, mode);
-  if (fd < 0) {
-    return absl::PermissionDeniedError(absl::StrCat("cannot create '", tmp, "': ", std::strerror(errno)));
-  }
-  const bool ok = fchmod(fd, mode) == 0 &&
-                  write(fd, contents.data(), contents.size()) == static_cast<ssize_t>(contents.size()) &&
-                  fsync(fd) == 0;
-  const int err = errno;
-  close(fd);
-  if (!ok || rename(tmp.c_str(), path.c_str()) != 0) {
-    unlink(tmp.c_str());
-    return absl::InternalError(absl::StrCat("cannot write '", path, "': ", std::strerror(ok ? errno : err)));
-  }
-  return absl::OkStatus();
-}
-
 std::string Now() {
   const std::time_t t = std::time(nullptr);
   char buf[64];
@@ -190,8 +172,8 @@ absl::Status WriteKeyFiles(const CurveKeyPair& keys, const std::string& prefix, 
                                        "#   directory, in the .curve subdirectory.\n\n"
                                        "metadata\ncurve\n    public-key = \"",
                                        keys.public_key, "\"\n");
-  if (absl::Status s = WriteWithMode(key_path, secret, 0600); !s.ok()) return s;
-  return WriteWithMode(pub_path, pub, 0644);
+  if (absl::Status s = WriteFileAtomic(key_path, secret, 0600); !s.ok()) return s;
+  return WriteFileAtomic(pub_path, pub, 0644);
 }
 
 absl::StatusOr<CurveKeyPair> ReadKeyPairFile(const std::string& path) {

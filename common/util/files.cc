@@ -37,46 +37,88 @@ absl::StatusOr<std::string> ReadFile(const std::string& path) {
   return std::move(ss).str();
 }
 
-absl::Status WriteFileAtomic(const std::string& path, absl::string_view contents) {
+absl::StatusOr<std::unique_ptr<AtomicFile>> AtomicFile::Create(const std::string& path, int mode) {
   const std::filesystem::path target(path);
   const std::filesystem::path dir =
       target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
   std::string tmp = (dir / absl::StrCat(".", target.filename().string(), ".tmpXXXXXX")).string();
   const int fd = mkstemp(tmp.data());
   if (fd < 0) return ErrnoError("cannot create a temporary file for", path);
-  // mkstemp creates the file 0600; give it the mode an ordinary file gets (0666 less the umask),
-  // so that checkpoints and reports are readable by others as usual.
-  const mode_t mask = ::umask(0);
-  ::umask(mask);
-  ::fchmod(fd, 0666 & ~mask);
+  // mkstemp creates the file 0600.
+  mode_t m;
+  if (mode == kUmaskMode) {
+    const mode_t mask = ::umask(0);
+    ::umask(mask);
+    m = 0666 & ~mask;
+  } else {
+    m = static_cast<mode_t>(mode);
+  }
+  if (::fchmod(fd, m) != 0) {
+    const absl::Status st = ErrnoError("cannot set the mode of", tmp);
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return st;
+  }
+  return std::unique_ptr<AtomicFile>(new AtomicFile(path, std::move(tmp), fd));
+}
+
+AtomicFile::~AtomicFile() {
+  if (fd_ >= 0) {
+    ::close(fd_);
+    ::unlink(tmp_.c_str());
+  }
+}
+
+absl::Status AtomicFile::Append(absl::string_view data) {
+  if (fd_ < 0) return absl::FailedPreconditionError(absl::StrCat("'", path_, "' is closed"));
   size_t written = 0;
-  while (written < contents.size()) {
-    const ssize_t n = ::write(fd, contents.data() + written, contents.size() - written);
+  while (written < data.size()) {
+    const ssize_t n = ::write(fd_, data.data() + written, data.size() - written);
     if (n < 0) {
       if (errno == EINTR) continue;
-      const absl::Status st = ErrnoError("cannot write", tmp);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return st;
+      return ErrnoError("cannot write", tmp_);
     }
     written += static_cast<size_t>(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    const absl::Status st = ErrnoError("cannot flush", tmp);
-    ::unlink(tmp.c_str());
+  return absl::OkStatus();
+}
+
+absl::Status AtomicFile::Commit() {
+  if (fd_ < 0) return absl::FailedPreconditionError(absl::StrCat("'", path_, "' is closed"));
+  const int fd = fd_;
+  fd_ = -1;
+  if (::fsync(fd) != 0) {
+    const absl::Status st = ErrnoError("cannot flush", tmp_);
+    ::close(fd);
+    ::unlink(tmp_.c_str());
     return st;
   }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    const absl::Status st = ErrnoError("cannot rename the temporary file onto", path);
-    ::unlink(tmp.c_str());
+  if (::close(fd) != 0) {
+    const absl::Status st = ErrnoError("cannot close", tmp_);
+    ::unlink(tmp_.c_str());
     return st;
   }
+  if (::rename(tmp_.c_str(), path_.c_str()) != 0) {
+    const absl::Status st = ErrnoError("cannot rename the temporary file onto", path_);
+    ::unlink(tmp_.c_str());
+    return st;
+  }
+  const std::filesystem::path target(path_);
+  const std::filesystem::path dir =
+      target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
   const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
   if (dfd >= 0) {
     ::fsync(dfd);  // Best effort: makes the rename itself durable.
     ::close(dfd);
   }
   return absl::OkStatus();
+}
+
+absl::Status WriteFileAtomic(const std::string& path, absl::string_view contents, int mode) {
+  absl::StatusOr<std::unique_ptr<AtomicFile>> file = AtomicFile::Create(path, mode);
+  if (!file.ok()) return file.status();
+  if (absl::Status st = (*file)->Append(contents); !st.ok()) return st;
+  return (*file)->Commit();
 }
 
 }  // namespace avdrl

@@ -77,5 +77,49 @@ TEST(ProtoIo, CorruptBinaryFileIsDataLoss) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(AtomicFile, AppearsOnlyOnCommitAndIsReadableByOthers) {
+  namespace fs = std::filesystem;
+  const std::string dir = TempDir();
+  const std::string path = dir + "/index.html";
+  const mode_t old_mask = ::umask(022);
+  {
+    absl::StatusOr<std::unique_ptr<AtomicFile>> f = AtomicFile::Create(path);
+    ASSERT_TRUE(f.ok()) << f.status();
+    ASSERT_TRUE((*f)->Append("<html>").ok());
+    EXPECT_FALSE(fs::exists(path));  // still the temporary
+    ASSERT_TRUE((*f)->Append("</html>").ok());
+    ASSERT_TRUE((*f)->Commit().ok());
+    EXPECT_EQ((*f)->Commit().code(), absl::StatusCode::kFailedPrecondition);
+    EXPECT_EQ((*f)->Append("x").code(), absl::StatusCode::kFailedPrecondition);
+  }
+  EXPECT_EQ(*ReadFile(path), "<html></html>");
+  EXPECT_EQ(fs::status(path).permissions() & fs::perms::all, fs::perms(0644));  // 0666 less the umask
+  // Without Commit the old file stays and no temporary is left behind.
+  {
+    absl::StatusOr<std::unique_ptr<AtomicFile>> f = AtomicFile::Create(path);
+    ASSERT_TRUE(f.ok());
+    ASSERT_TRUE((*f)->Append("half").ok());
+  }
+  EXPECT_EQ(*ReadFile(path), "<html></html>");
+  int files = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++files;
+  EXPECT_EQ(files, 1);
+  // An explicit mode is taken as it is, whatever the umask (a secret key's 0600).
+  ::umask(077);
+  ASSERT_TRUE(WriteFileAtomic(dir + "/pub", "p", 0644).ok());
+  ::umask(022);
+  ASSERT_TRUE(WriteFileAtomic(dir + "/key", "k", 0600).ok());
+  EXPECT_EQ(fs::status(dir + "/pub").permissions() & fs::perms::all, fs::perms(0644));
+  EXPECT_EQ(fs::status(dir + "/key").permissions() & fs::perms::all, fs::perms(0600));
+  ::umask(old_mask);
+  fs::remove_all(dir);
+}
+
+TEST(AtomicFile, UnwritableFolderIsAnErrorNamingThePath) {
+  absl::StatusOr<std::unique_ptr<AtomicFile>> f = AtomicFile::Create(TempDir() + "/no/such/folder/a.csv");
+  EXPECT_EQ(f.status().code(), absl::StatusCode::kInternal);
+  EXPECT_THAT(std::string(f.status().message()), HasSubstr("a.csv"));
+}
+
 }  // namespace
 }  // namespace avdrl
