@@ -50,7 +50,7 @@ struct Actor::Group {
   int begin = 0;  // global index of the first env copy
   int count = 0;
   std::unique_ptr<rl::SimVectorEnv> env;
-  std::vector<sim::Rng> noise;
+  std::vector<Rng> noise;
   rl::RolloutCollector collector;
   rl::RolloutBatch batch;
   std::vector<sim::FinishedEpisode> finished;

@@ -13,7 +13,7 @@
 
 #include "absl/status/status.h"
 #include "common/sim/env.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "evaluator/checkpoint_source.h"
 #include "proto/eval.pb.h"
 
@@ -38,7 +38,7 @@ class PolicyDriver {
 
  private:
   const EvalPolicy& policy_;
-  sim::Rng noise_;
+  Rng noise_;
   bool stochastic_;
   nn::InferenceWorkspace<float> ws_;
   nn::PolicyOutputs<float> out_;

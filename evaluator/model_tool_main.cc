@@ -76,7 +76,7 @@ int RunInit(const std::string& config_path, uint64_t seed, const std::string& ou
   state.adam = nn::Adam(spec->parameter_count(), rl::PpoOptions::FromProto(config->ppo()).adam);
   state.counters.set_phase(config->train().imitation_env_steps() > 0 ? proto::PHASE_IMITATION
                                                                      : proto::PHASE_PPO);
-  state.learner_rng = sim::Rng(rl::LearnerSeed(seed));
+  state.learner_rng = Rng(rl::LearnerSeed(seed));
   for (int i = 0; i < config->train().num_envs(); ++i) {
     state.noise_rngs.emplace_back(rl::ActionNoiseSeed(seed, i));
   }

@@ -131,8 +131,8 @@ int main(int argc, char** argv) {
   state.params = nn::InitialParameters(*spec, 1);
   state.adam = nn::Adam(spec->parameter_count(), nn::AdamOptions{});
   state.counters.set_phase(proto::PHASE_PPO);
-  state.learner_rng = sim::Rng(5);
-  state.noise_rngs = {sim::Rng(6), sim::Rng(7)};
+  state.learner_rng = Rng(5);
+  state.noise_rngs = {Rng(6), Rng(7)};
   const proto::Checkpoint ckpt = rl::MakeCheckpoint(config, *spec, state, nullptr);
   if (absl::Status s = rl::ValidateCheckpoint(ckpt); !s.ok()) {
     std::cerr << "seed checkpoint: " << s << "\n";

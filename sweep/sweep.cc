@@ -28,7 +28,7 @@
 #include "common/rl/checkpoint.h"
 #include "common/rl/config.h"
 #include "common/rl/presets.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "common/util/csv.h"
 #include "common/util/files.h"
 #include "common/util/proto_io.h"
@@ -245,7 +245,7 @@ absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::
       configs.push_back(std::move(v));
     }
   } else {
-    sim::Rng rng(sweep.sweep_seed());
+    Rng rng(sweep.sweep_seed());
     for (int c = 0; c < sweep.trials(); ++c) {
       std::vector<std::pair<std::string, std::string>> v;
       for (const proto::SweepParameter& p : sweep.parameter()) {

@@ -59,7 +59,7 @@ absl::Status ValidateSweepConfig(const proto::SweepConfig& sweep);
 // Reads and validates a sweep file (unknown fields are errors, as everywhere).
 absl::StatusOr<proto::SweepConfig> LoadSweepConfig(const std::string& path);
 
-// The trials of a sweep: grid combinations or random draws (sim::Rng(sweep_seed)), times the
+// The trials of a sweep: grid combinations or random draws (Rng(sweep_seed)), times the
 // seeds. Every trial's RunConfig is built and validated here (rl::ApplyConfigOverrides), so a
 // bad value fails before anything runs, naming the trial. `sweep_file_dir` resolves a relative
 // base_config.

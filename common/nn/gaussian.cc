@@ -52,7 +52,7 @@ T GaussianEntropy(const T* log_std, int dim) {
   return sum;
 }
 
-void SampleGaussian(const float* mean, const float* log_std, int dim, sim::Rng* rng,
+void SampleGaussian(const float* mean, const float* log_std, int dim, Rng* rng,
                     float* action) {
   for (int d = 0; d < dim; ++d) {
     const float z = static_cast<float>(StandardNormal(rng));
@@ -60,7 +60,7 @@ void SampleGaussian(const float* mean, const float* log_std, int dim, sim::Rng* 
   }
 }
 
-void SampleActions(const PolicyOutputs<float>& out, bool deterministic, sim::Rng* rngs,
+void SampleActions(const PolicyOutputs<float>& out, bool deterministic, Rng* rngs,
                    float* actions, float* log_probs) {
   const int dim = static_cast<int>(out.mean.rows());
   for (int b = 0; b < out.batch(); ++b) {

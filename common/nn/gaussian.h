@@ -11,7 +11,7 @@
 #include <cstdint>
 
 #include "common/nn/policy_net.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 
 namespace avdrl::nn {
 
@@ -35,7 +35,7 @@ template <typename T>
 T GaussianEntropy(const T* log_std, int dim);
 
 // action_d = mean_d + exp(log_std_d) * z_d, z_d = StandardNormal(rng) for d = 0, 1, ... in order.
-void SampleGaussian(const float* mean, const float* log_std, int dim, sim::Rng* rng,
+void SampleGaussian(const float* mean, const float* log_std, int dim, Rng* rng,
                     float* action);
 
 inline float ClipAction(float a) { return a < kActionLow ? kActionLow : (a > kActionHigh ? kActionHigh : a); }
@@ -43,7 +43,7 @@ inline float ClipAction(float a) { return a < kActionLow ? kActionLow : (a > kAc
 // For each sample b of a batch's outputs: the action (B x action_dim row-major, unclipped) is
 // the mean when `deterministic`, else drawn from rngs[b]; log_probs[b] is its log-probability.
 // REQUIRES: rngs has out.batch() generators unless deterministic (then it may be null).
-void SampleActions(const PolicyOutputs<float>& out, bool deterministic, sim::Rng* rngs,
+void SampleActions(const PolicyOutputs<float>& out, bool deterministic, Rng* rngs,
                    float* actions, float* log_probs);
 
 }  // namespace avdrl::nn

@@ -12,7 +12,7 @@ namespace {
 // torch.nn.init.orthogonal_ for a (rows x cols) = (out x in) weight: a (max x min) matrix of
 // standard normals (filled column by column), its thin QR, Q's columns multiplied by the signs of
 // R's diagonal, transposed back when rows < cols, times the gain.
-Eigen::MatrixXd Orthogonal(int rows, int cols, double gain, sim::Rng* rng) {
+Eigen::MatrixXd Orthogonal(int rows, int cols, double gain, Rng* rng) {
   const int m = std::max(rows, cols);
   const int k = std::min(rows, cols);
   Eigen::MatrixXd a(m, k);
@@ -31,7 +31,7 @@ Eigen::MatrixXd Orthogonal(int rows, int cols, double gain, sim::Rng* rng) {
 template <typename T>
 std::vector<T> Initial(const proto::ModelSpec& spec, uint64_t seed) {
   std::vector<T> params(static_cast<size_t>(spec.parameter_count()), T(0));
-  sim::Rng rng(seed);
+  Rng rng(seed);
   for (const proto::TensorInfo& t : spec.tensors()) {
     T* dst = params.data() + t.offset();
     switch (t.role()) {

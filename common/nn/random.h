@@ -1,4 +1,4 @@
-// Seed derivation and Gaussian draws on sim::Rng, defined operation by operation so that every
+// Seed derivation and Gaussian draws on Rng, defined operation by operation so that every
 // process (avdrl-train, the distributed actors and learner) draws the same numbers from the same
 // seeds, whatever the compiler or standard library (no std::normal_distribution).
 #ifndef AVDRL_COMMON_NN_RANDOM_H_
@@ -6,7 +6,7 @@
 
 #include <cstdint>
 
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 
 namespace avdrl::nn {
 
@@ -28,7 +28,7 @@ inline uint64_t DeriveSeed(uint64_t seed, uint64_t stream, uint64_t index) {
 //   z = sqrt(-2 ln(1 - u1)) * cos(2 pi u2)
 // (1 - u1 is in (0, 1], so the logarithm is finite.) Only the cosine branch is used, so each draw
 // consumes exactly two uniforms and the generator carries no hidden state.
-double StandardNormal(sim::Rng* rng);
+double StandardNormal(Rng* rng);
 
 }  // namespace avdrl::nn
 

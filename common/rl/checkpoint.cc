@@ -76,7 +76,7 @@ proto::Checkpoint MakeCheckpoint(const proto::RunConfig& config, const proto::Mo
   adam->set_step(state.adam.step());
   *c.mutable_counters() = state.counters;
   c.mutable_rng()->set_learner(state.learner_rng.SaveState());
-  for (const sim::Rng& r : state.noise_rngs) c.mutable_rng()->add_action_noise(r.SaveState());
+  for (const Rng& r : state.noise_rngs) c.mutable_rng()->add_action_noise(r.SaveState());
   if (expert != nullptr) *c.mutable_expert() = *expert;
   if (state.obs_normalizer.has_value()) *c.mutable_obs_normalizer() = state.obs_normalizer->ToProto();
   return c;
@@ -114,7 +114,7 @@ absl::Status ValidateCheckpoint(const proto::Checkpoint& c) {
   if (absl::Status s = CheckFinite(c.adam().m(), n, "adam.m"); !s.ok()) return s;
   if (absl::Status s = CheckFinite(c.adam().v(), n, "adam.v"); !s.ok()) return s;
   if (c.adam().step() < 0) return absl::DataLossError("checkpoint adam.step is negative");
-  sim::Rng probe;
+  Rng probe;
   if (!probe.LoadState(c.rng().learner())) {
     return absl::DataLossError("checkpoint rng.learner does not parse");
   }

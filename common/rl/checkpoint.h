@@ -12,7 +12,7 @@
 #include "absl/status/statusor.h"
 #include "common/nn/adam.h"
 #include "common/rl/obs_normalizer.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "proto/checkpoint.pb.h"
 
 namespace avdrl::rl {
@@ -24,8 +24,8 @@ struct TrainingState {
   std::vector<float> params;
   nn::Adam adam{0, nn::AdamOptions{}};
   proto::TrainingCounters counters;
-  sim::Rng learner_rng;
-  std::vector<sim::Rng> noise_rngs;  // one per env copy
+  Rng learner_rng;
+  std::vector<Rng> noise_rngs;  // one per env copy
   // With train.normalize_observations: the observation statistics (params are folded with them).
   std::optional<ObsNormalizer> obs_normalizer;
 };

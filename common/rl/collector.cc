@@ -8,7 +8,7 @@
 namespace avdrl::rl {
 
 void RolloutCollector::Collect(VectorEnv* env, const PolicyRef& acting, const PolicyRef* labeler,
-                               bool deterministic, std::vector<sim::Rng>* noise, int steps,
+                               bool deterministic, std::vector<Rng>* noise, int steps,
                                RolloutBatch* batch, std::vector<sim::FinishedEpisode>* episodes,
                                std::vector<int>* episode_steps) {
   const int envs = env->num_envs();

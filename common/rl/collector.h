@@ -17,7 +17,7 @@
 #include "common/nn/policy_net.h"
 #include "common/rl/rollout.h"
 #include "common/rl/vector_env.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 
 namespace avdrl::rl {
 
@@ -34,7 +34,7 @@ class RolloutCollector {
   // deterministic). If labeler has the same net and params as acting, its outputs are reused.
   // When episode_steps is set, it gets the step (0..steps-1) each appended episode ended at.
   void Collect(VectorEnv* env, const PolicyRef& acting, const PolicyRef* labeler,
-               bool deterministic, std::vector<sim::Rng>* noise, int steps, RolloutBatch* batch,
+               bool deterministic, std::vector<Rng>* noise, int steps, RolloutBatch* batch,
                std::vector<sim::FinishedEpisode>* episodes, std::vector<int>* episode_steps = nullptr);
 
  private:

@@ -65,7 +65,7 @@ ImitationUpdater::ImitationUpdater(const nn::PolicyNet<float>* net,
       part_sums_(static_cast<size_t>(options.num_threads)) {}
 
 ImitationStats ImitationUpdater::Update(const RolloutBatch& batch, std::vector<float>* params,
-                                        nn::Adam* adam, sim::Rng* rng) {
+                                        nn::Adam* adam, Rng* rng) {
   AVDRL_CHECK(static_cast<int64_t>(params->size()) == net_->num_params());
   ImitationStats stats;
   stats.learning_rate = options_.learning_rate;

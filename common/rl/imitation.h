@@ -12,7 +12,7 @@
 #include "common/nn/policy_net.h"
 #include "common/rl/minibatch_gradient.h"
 #include "common/rl/rollout.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "proto/train.pb.h"
 
 namespace avdrl::rl {
@@ -80,7 +80,7 @@ class ImitationUpdater {
 
   // REQUIRES: ValidateRolloutBatch(batch, true) is OK.
   ImitationStats Update(const RolloutBatch& batch, std::vector<float>* params, nn::Adam* adam,
-                        sim::Rng* rng);
+                        Rng* rng);
 
   const ImitationOptions& options() const { return options_; }
 

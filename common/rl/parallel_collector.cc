@@ -36,7 +36,7 @@ ParallelCollector::ParallelCollector(const sim::SimParams* params, int num_envs,
 }
 
 void ParallelCollector::Collect(const PolicyRef& acting, const PolicyRef* labeler, bool deterministic,
-                                std::vector<sim::Rng>* noise, int steps, RolloutBatch* batch,
+                                std::vector<Rng>* noise, int steps, RolloutBatch* batch,
                                 std::vector<sim::FinishedEpisode>* episodes) {
   AVDRL_CHECK(deterministic || static_cast<int>(noise->size()) == num_envs_);
   for (Group& g : groups_) {

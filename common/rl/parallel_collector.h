@@ -22,7 +22,7 @@
 #include "common/rl/rollout.h"
 #include "common/rl/vector_env.h"
 #include "common/sim/params.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 
 namespace avdrl::rl {
 
@@ -38,7 +38,7 @@ class ParallelCollector {
   // As RolloutCollector::Collect over all num_envs copies. REQUIRES: noise has num_envs generators
   // unless deterministic.
   void Collect(const PolicyRef& acting, const PolicyRef* labeler, bool deterministic,
-               std::vector<sim::Rng>* noise, int steps, RolloutBatch* batch,
+               std::vector<Rng>* noise, int steps, RolloutBatch* batch,
                std::vector<sim::FinishedEpisode>* episodes);
 
  private:
@@ -46,7 +46,7 @@ class ParallelCollector {
     int begin = 0, end = 0;  // env copies [begin, end)
     std::unique_ptr<SimVectorEnv> env;
     RolloutCollector collector;
-    std::vector<sim::Rng> noise;
+    std::vector<Rng> noise;
     RolloutBatch batch;
     std::vector<sim::FinishedEpisode> episodes;
     std::vector<int> episode_steps;

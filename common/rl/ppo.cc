@@ -163,7 +163,7 @@ double ExplainedVariance(const std::vector<float>& values, const std::vector<flo
   return 1.0 - var_d / var_r;
 }
 
-void RandomPermutation(int64_t n, sim::Rng* rng, std::vector<int64_t>* permutation) {
+void RandomPermutation(int64_t n, Rng* rng, std::vector<int64_t>* permutation) {
   permutation->resize(static_cast<size_t>(n));
   for (int64_t k = 0; k < n; ++k) (*permutation)[k] = k;
   for (int64_t k = n - 1; k > 0; --k) std::swap((*permutation)[k], (*permutation)[rng->Integer(k + 1)]);
@@ -196,7 +196,7 @@ void PpoUpdater::Gather(const RolloutBatch& batch, const int64_t* indices, int n
 }
 
 PpoStats PpoUpdater::Update(const RolloutBatch& batch, double learning_rate,
-                            std::vector<float>* params, nn::Adam* adam, sim::Rng* rng) {
+                            std::vector<float>* params, nn::Adam* adam, Rng* rng) {
   AVDRL_CHECK(static_cast<int64_t>(params->size()) == net_->num_params());
   PpoStats stats;
   stats.learning_rate = learning_rate;

@@ -17,7 +17,7 @@
 #include "common/nn/policy_net.h"
 #include "common/rl/minibatch_gradient.h"
 #include "common/rl/rollout.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "proto/train.pb.h"
 
 namespace avdrl::rl {
@@ -123,7 +123,7 @@ class PpoUpdater {
   // One PPO update on `batch` at `learning_rate`: changes *params and *adam, draws the minibatch
   // permutations from *rng. REQUIRES: ValidateRolloutBatch(batch, false) is OK.
   PpoStats Update(const RolloutBatch& batch, double learning_rate, std::vector<float>* params,
-                  nn::Adam* adam, sim::Rng* rng);
+                  nn::Adam* adam, Rng* rng);
 
   const PpoOptions& options() const { return options_; }
 
@@ -141,7 +141,7 @@ class PpoUpdater {
 
 // A uniformly random permutation of 0..n-1 (Fisher-Yates, from the last element down, with
 // rng->Integer). Shared by the updates so that the learner shuffles the same way.
-void RandomPermutation(int64_t n, sim::Rng* rng, std::vector<int64_t>* permutation);
+void RandomPermutation(int64_t n, Rng* rng, std::vector<int64_t>* permutation);
 
 }  // namespace avdrl::rl
 

@@ -145,7 +145,7 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
     const bool imitation = train.imitation_env_steps() > 0;
     start.state.adam = nn::Adam(spec.parameter_count(), imitation ? imitation_adam : ppo_adam);
     start.state.counters.set_phase(imitation ? proto::PHASE_IMITATION : proto::PHASE_PPO);
-    start.state.learner_rng = sim::Rng(LearnerSeed(train.seed()));
+    start.state.learner_rng = Rng(LearnerSeed(train.seed()));
     for (int i = 0; i < train.num_envs(); ++i) {
       start.state.noise_rngs.emplace_back(ActionNoiseSeed(train.seed(), i));
     }

@@ -20,7 +20,7 @@ enum SeedStream : uint64_t {
 
 inline uint64_t InitSeed(uint64_t run_seed) { return nn::DeriveSeed(run_seed, kStreamInit, 0); }
 inline uint64_t LearnerSeed(uint64_t run_seed) { return nn::DeriveSeed(run_seed, kStreamLearner, 0); }
-// Env copy with global index i draws its action noise from sim::Rng(ActionNoiseSeed(seed, i)).
+// Env copy with global index i draws its action noise from Rng(ActionNoiseSeed(seed, i)).
 inline uint64_t ActionNoiseSeed(uint64_t run_seed, uint64_t global_env_index) {
   return nn::DeriveSeed(run_seed, kStreamActionNoise, global_env_index);
 }

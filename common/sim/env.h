@@ -13,7 +13,7 @@
 
 #include "common/sim/observation.h"
 #include "common/sim/params.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "common/sim/traffic.h"
 
 namespace avdrl::sim {

@@ -3,7 +3,7 @@
 #define AVDRL_COMMON_SIM_SCRIPTED_POLICY_H_
 
 #include "common/sim/env.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 
 namespace avdrl::sim {
 

@@ -4,7 +4,7 @@
 #define AVDRL_COMMON_SIM_SPAWN_H_
 
 #include "common/sim/params.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "common/sim/traffic.h"
 
 namespace avdrl::sim {

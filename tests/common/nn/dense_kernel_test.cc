@@ -4,13 +4,13 @@
 #include <cstring>
 #include <vector>
 
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "gtest/gtest.h"
 
 namespace avdrl::nn {
 namespace {
 
-std::vector<float> RandomVector(size_t n, sim::Rng* rng) {
+std::vector<float> RandomVector(size_t n, Rng* rng) {
   std::vector<float> v(n);
   for (float& x : v) x = static_cast<float>(rng->Uniform(-1.5, 1.5));
   return v;
@@ -22,7 +22,7 @@ bool SameBits(float a, float b) { return std::memcmp(&a, &b, sizeof(float)) == 0
 // that exercise full blocks, partial packets, scalar tail rows and every column remainder, with
 // column strides larger than the rows.
 TEST(DenseKernelTest, EveryElementIsTheReferenceChain) {
-  sim::Rng rng(7);
+  Rng rng(7);
   const int outs[] = {1, 2, 5, 16, 17, 48, 64, 100, 256};
   const int ins[] = {1, 5, 35, 64};
   const int batches[] = {1, 2, 3, 4, 5, 7, 9, 64};
@@ -59,7 +59,7 @@ TEST(DenseKernelTest, EveryElementIsTheReferenceChain) {
 }
 
 TEST(DenseKernelTest, MatchesDoubleReferenceClosely) {
-  sim::Rng rng(3);
+  Rng rng(3);
   const int out = 64, in = 35, batch = 6;
   const std::vector<float> w = RandomVector(out * in, &rng);
   const std::vector<float> bias = RandomVector(out, &rng);

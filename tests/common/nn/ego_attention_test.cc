@@ -3,7 +3,7 @@
 #include <cmath>
 #include <vector>
 
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "gtest/gtest.h"
 #include "tests/common/nn/grad_check.h"
 #include "tests/common/nn/test_util.h"
@@ -31,7 +31,7 @@ struct AttSetup {
 // vehicles; with `ego_absent` every row of the last sample is absent.
 template <typename T>
 AttSetup<T> MakeSetup(int d, int heads, int batch, uint64_t seed, bool ego_absent = false) {
-  sim::Rng rng(seed);
+  Rng rng(seed);
   const int64_t dd = int64_t{d} * d;
   AttSetup<T> s{d, heads, batch, EgoAttention<T>(d, heads, kRows, 0, dd, 2 * dd, 3 * dd), {}, {}, {}, {}};
   s.params = RandomVector<T>(4 * dd, &rng, 0.6);
@@ -107,7 +107,7 @@ class EgoAttentionGradTest : public ::testing::TestWithParam<int> {};
 TEST_P(EgoAttentionGradTest, WeightsAndEmbeddings) {
   const int heads = GetParam();
   AttSetup<double> s = MakeSetup<double>(8, heads, 8, 100 + heads, /*ego_absent=*/true);
-  sim::Rng rng(9);
+  Rng rng(9);
   const Matrix<double> c = RandomMatrix<double>(s.d, s.batch, &rng);
   EgoAttentionCache<double> cache;
   s.att.Forward(s.params.data(), s.e0, s.eo, s.present.data(), &cache);
@@ -155,7 +155,7 @@ TEST(EgoAttentionGradTest, SoftmaxPerAbsentCount) {
   for (int absent = 0; absent <= 6; ++absent) {
     AttSetup<double> s = MakeSetup<double>(4, 2, 1, 300 + absent);
     for (int j = 1; j < kRows; ++j) s.present[j] = j > absent;
-    sim::Rng rng(absent);
+    Rng rng(absent);
     const Matrix<double> c = RandomMatrix<double>(s.d, 1, &rng);
     EgoAttentionCache<double> cache;
     s.att.Forward(s.params.data(), s.e0, s.eo, s.present.data(), &cache);
@@ -187,7 +187,7 @@ TEST(EgoAttentionTest, AbsentRowsDoNotChangeAnyBit) {
   EgoAttentionCache<float> a, b;
   s.att.Forward(s.params.data(), s.e0, s.eo, s.present.data(), &a);
   Matrix<float> eo2 = s.eo;
-  sim::Rng rng(77);
+  Rng rng(77);
   for (int sample = 0; sample < s.batch; ++sample) {
     for (int j = 1; j < kRows; ++j) {
       if (s.present[j + kRows * sample]) continue;

@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "common/nn/random.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "gtest/gtest.h"
 #include "tests/common/nn/grad_check.h"
 #include "tests/common/nn/test_util.h"
@@ -18,7 +18,7 @@ using testing::CheckGradient;
 
 // x = [mean (2), log_std (2), action (2)].
 TEST(GaussianTest, LogProbGradient) {
-  sim::Rng rng(1);
+  Rng rng(1);
   for (int trial = 0; trial < 5; ++trial) {
     std::vector<double> x = testing::RandomVector<double>(6, &rng, 1.5);
     auto f = [](const std::vector<double>& v) { return GaussianLogProb(v.data(), v.data() + 2, v.data() + 4, 2); };
@@ -51,10 +51,10 @@ TEST(GaussianTest, LogProbAndEntropyValues) {
 }
 
 TEST(GaussianTest, StandardNormalIsBoxMullerAndStandard) {
-  sim::Rng a(5), b(5);
+  Rng a(5), b(5);
   const double u1 = b.Uniform01(), u2 = b.Uniform01();
   EXPECT_EQ(StandardNormal(&a), std::sqrt(-2 * std::log(1 - u1)) * std::cos(2 * std::numbers::pi * u2));
-  sim::Rng rng(9);
+  Rng rng(9);
   const int n = 200000;
   double sum = 0, sum2 = 0;
   for (int k = 0; k < n; ++k) {
@@ -72,11 +72,11 @@ TEST(GaussianTest, SampleActionsUsesOneStreamPerSample) {
   out.mean << 0.1f, 0.2f, 0.3f, -0.1f, -0.2f, -0.3f;
   out.log_std.resize(2);
   out.log_std << -0.5f, 0.25f;
-  std::vector<sim::Rng> rngs = {sim::Rng(1), sim::Rng(2), sim::Rng(3)};
+  std::vector<Rng> rngs = {Rng(1), Rng(2), Rng(3)};
   std::vector<float> actions(6), logp(3);
   SampleActions(out, false, rngs.data(), actions.data(), logp.data());
   for (int b = 0; b < 3; ++b) {
-    sim::Rng r(b + 1);
+    Rng r(b + 1);
     float expected[2];
     SampleGaussian(out.mean.col(b).data(), out.log_std.data(), 2, &r, expected);
     EXPECT_EQ(actions[2 * b], expected[0]);

@@ -2,7 +2,7 @@
 
 #include <vector>
 
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "gtest/gtest.h"
 #include "tests/common/nn/grad_check.h"
 #include "tests/common/nn/test_util.h"
@@ -23,7 +23,7 @@ class DenseGradTest : public ::testing::TestWithParam<Activation> {};
 
 TEST_P(DenseGradTest, ParametersAndInput) {
   const Activation act = GetParam();
-  sim::Rng rng(11);
+  Rng rng(11);
   const int in = 5, out = 7, batch = 4;
   for (bool bias : {true, false}) {
     const int64_t offset = 3;  // the layer sits inside a larger vector
@@ -74,7 +74,7 @@ INSTANTIATE_TEST_SUITE_P(Activations, DenseGradTest,
                          ::testing::Values(Activation::kNone, Activation::kRelu, Activation::kTanh));
 
 TEST(MlpGradTest, ThreeLayers) {
-  sim::Rng rng(5);
+  Rng rng(5);
   const int batch = 3;
   std::vector<Dense<double>> layers;
   layers.emplace_back(6, 8, Activation::kTanh, 0, 48);
@@ -108,7 +108,7 @@ TEST(MlpGradTest, ThreeLayers) {
 
 // Activation backward alone, elementwise: d relu = 1 above 0, d tanh = 1 - tanh^2.
 TEST(ActivationGradTest, ReluAndTanh) {
-  sim::Rng rng(2);
+  Rng rng(2);
   for (Activation act : {Activation::kRelu, Activation::kTanh}) {
     const Dense<double> layer(1, 1, act, 0, -1);
     std::vector<double> xs = RandomVector<double>(20, &rng, 3.0);
@@ -149,7 +149,7 @@ namespace {
 // both layers): the ego one on B rows, the shared one on the 6 B other rows.
 TEST(MlpGradTest, EmbeddingMlps) {
   for (int rows_per_sample : {1, 6}) {
-    sim::Rng rng(40 + rows_per_sample);
+    Rng rng(40 + rows_per_sample);
     const int batch = 3 * rows_per_sample;
     std::vector<Dense<double>> layers;
     layers.emplace_back(5, 64, Activation::kRelu, 0, 320);

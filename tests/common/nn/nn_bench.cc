@@ -11,7 +11,7 @@
 #include "common/nn/init.h"
 #include "common/nn/model_spec.h"
 #include "common/nn/policy_net.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 
 namespace avdrl::nn {
 namespace {
@@ -27,7 +27,7 @@ proto::ModelSpec Spec(int heads) {
 }
 
 std::vector<float> Observations(int batch) {
-  sim::Rng rng(1);
+  Rng rng(1);
   std::vector<float> obs(static_cast<size_t>(batch) * kObservationSize, 0.0f);
   for (int b = 0; b < batch; ++b) {
     for (int j = 0; j < kObservationRows; ++j) {

@@ -6,7 +6,7 @@
 
 #include "common/nn/init.h"
 #include "common/nn/model_spec.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "gtest/gtest.h"
 #include "tests/common/nn/grad_check.h"
 #include "tests/common/nn/test_util.h"
@@ -62,7 +62,7 @@ struct OutputLoss {
 
 void CheckWholeModel(const proto::ModelSpec& spec, int batch, uint64_t seed, bool all_coordinates) {
   const PolicyNet<double> net = *PolicyNet<double>::Create(spec);
-  sim::Rng rng(seed);
+  Rng rng(seed);
   std::vector<double> params = InitialParametersDouble(spec, seed);
   // Random biases and a larger policy output so that no gradient is tiny by construction.
   for (const proto::TensorInfo& t : spec.tensors()) {
@@ -130,7 +130,7 @@ TEST(PolicyNetGradTest, FloatGradientMatchesDouble) {
     const proto::ModelSpec spec = *MakeModelSpec(config);
     const PolicyNet<float> netf = *PolicyNet<float>::Create(spec);
     const PolicyNet<double> netd = *PolicyNet<double>::Create(spec);
-    sim::Rng rng(4);
+    Rng rng(4);
     const std::vector<float> pf = InitialParameters(spec, 8);
     const std::vector<double> pd = Cast<double>(pf);
     const int batch = 16;
@@ -185,7 +185,7 @@ TEST(PolicyNetTest, InferenceEqualsTrainingAndBatchedEqualsPerSample) {
     const proto::ModelSpec spec = *MakeModelSpec(config);
     const PolicyNet<float> net = *PolicyNet<float>::Create(spec);
     std::vector<float> params = InitialParameters(spec, 17);
-    sim::Rng rng(3);
+    Rng rng(3);
     for (float& p : params) p += static_cast<float>(rng.Uniform(-0.05, 0.05));  // non-zero biases
     for (int batch : {1, 5, 64, 130}) {
       const std::vector<float> obs = RandomObservations(batch, &rng);
@@ -224,7 +224,7 @@ TEST(PolicyNetTest, AbsentRowsAreMaskedExactly) {
     const proto::ModelSpec spec = *MakeModelSpec(Config(proto::ARCH_EGO_ATTENTION, heads));
     const PolicyNet<float> net = *PolicyNet<float>::Create(spec);
     const std::vector<float> params = InitialParameters(spec, 5);
-    sim::Rng rng(heads);
+    Rng rng(heads);
     const int batch = 40;
     std::vector<float> obs = RandomObservations(batch, &rng);
     std::vector<float> garbage = obs;
@@ -294,7 +294,7 @@ TEST(PolicyNetTest, InitialPolicyIsNearZeroMean) {
   const proto::ModelSpec spec = *MakeModelSpec(Config(proto::ARCH_EGO_ATTENTION, 2));
   const PolicyNet<float> net = *PolicyNet<float>::Create(spec);
   const std::vector<float> params = InitialParameters(spec, 0);
-  sim::Rng rng(1);
+  Rng rng(1);
   const std::vector<float> obs = RandomObservations(32, &rng);
   InferenceWorkspace<float> ws;
   PolicyOutputs<float> out;

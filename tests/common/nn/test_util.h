@@ -8,12 +8,12 @@
 
 #include "common/nn/layers.h"
 #include "common/nn/model_spec.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 
 namespace avdrl::testing {
 
 template <typename T>
-nn::Matrix<T> RandomMatrix(int rows, int cols, sim::Rng* rng, double scale = 1.0) {
+nn::Matrix<T> RandomMatrix(int rows, int cols, Rng* rng, double scale = 1.0) {
   nn::Matrix<T> m(rows, cols);
   for (int c = 0; c < cols; ++c) {
     for (int r = 0; r < rows; ++r) m(r, c) = static_cast<T>(rng->Uniform(-scale, scale));
@@ -22,7 +22,7 @@ nn::Matrix<T> RandomMatrix(int rows, int cols, sim::Rng* rng, double scale = 1.0
 }
 
 template <typename T>
-std::vector<T> RandomVector(int64_t n, sim::Rng* rng, double scale = 1.0) {
+std::vector<T> RandomVector(int64_t n, Rng* rng, double scale = 1.0) {
   std::vector<T> v(static_cast<size_t>(n));
   for (T& x : v) x = static_cast<T>(rng->Uniform(-scale, scale));
   return v;
@@ -32,7 +32,7 @@ std::vector<T> RandomVector(int64_t n, sim::Rng* rng, double scale = 1.0) {
 // present with probability 1/2 and otherwise all zeros, features in [-1, 1]. With
 // `absent_garbage`, absent rows get random non-presence features instead of zeros (a presence
 // below 0.5 still marks them absent).
-inline std::vector<float> RandomObservations(int batch, sim::Rng* rng, bool absent_garbage = false) {
+inline std::vector<float> RandomObservations(int batch, Rng* rng, bool absent_garbage = false) {
   std::vector<float> obs(static_cast<size_t>(batch) * nn::kObservationSize, 0.0f);
   for (int b = 0; b < batch; ++b) {
     for (int j = 0; j < nn::kObservationRows; ++j) {

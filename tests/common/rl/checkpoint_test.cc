@@ -57,9 +57,9 @@ struct Fixture {
     state.counters.set_updates(1);
     state.counters.set_policy_version(1);
     state.counters.set_phase(proto::PHASE_PPO);
-    state.learner_rng = sim::Rng(3);
+    state.learner_rng = Rng(3);
     state.learner_rng.Next();
-    state.noise_rngs = {sim::Rng(1), sim::Rng(2)};
+    state.noise_rngs = {Rng(1), Rng(2)};
   }
 };
 
@@ -80,7 +80,7 @@ TEST(CheckpointTest, RoundTripRestoresEverything) {
   EXPECT_EQ(s.adam.v(), f.state.adam.v());
   EXPECT_EQ(s.adam.step(), 1);
   EXPECT_EQ(s.counters.SerializeAsString(), f.state.counters.SerializeAsString());
-  sim::Rng learner = f.state.learner_rng;
+  Rng learner = f.state.learner_rng;
   EXPECT_EQ(s.learner_rng.Next(), learner.Next());
   ASSERT_EQ(s.noise_rngs.size(), 2u);
   EXPECT_TRUE(s.noise_rngs[1] == f.state.noise_rngs[1]);
@@ -147,7 +147,7 @@ TEST(CheckpointStoreTest, KeepsTheNewestAndLatest) {
 void Scribble(const std::string& path, size_t n, uint64_t seed) {
   absl::StatusOr<std::string> bytes = ReadFile(path);
   ASSERT_TRUE(bytes.ok());
-  sim::Rng rng(seed);
+  Rng rng(seed);
   std::string b = *bytes;
   ASSERT_GT(b.size(), n + 100);
   const size_t at = b.size() / 3;

@@ -35,7 +35,7 @@ TEST(CollectorTest, BatchIsConsistentWithThePolicy) {
   const int envs = 4, steps = 60;
   const uint64_t seed = 77;
   testing::PointEnv env(envs, 1);
-  std::vector<sim::Rng> noise;
+  std::vector<Rng> noise;
   for (int e = 0; e < envs; ++e) noise.emplace_back(ActionNoiseSeed(seed, e));
   RolloutCollector collector;
   RolloutBatch batch;
@@ -47,7 +47,7 @@ TEST(CollectorTest, BatchIsConsistentWithThePolicy) {
 
   // Every stored number is the policy's on the stored observation, bit for bit, and the noise of
   // env e is the Box-Muller stream of ActionNoiseSeed(seed, e).
-  std::vector<sim::Rng> replay;
+  std::vector<Rng> replay;
   for (int e = 0; e < envs; ++e) replay.emplace_back(ActionNoiseSeed(seed, e));
   nn::InferenceWorkspace<float> ws;
   nn::PolicyOutputs<float> out;
@@ -84,8 +84,8 @@ TEST(CollectorTest, DeterministicActionsAndExpertLabels) {
   const Fixture expert(proto::ARCH_MLP, 9);
   const int envs = 2, steps = 10;
   testing::PointEnv env(envs, 2);
-  std::vector<sim::Rng> noise = {sim::Rng(1), sim::Rng(2)};
-  const std::vector<sim::Rng> before = noise;
+  std::vector<Rng> noise = {Rng(1), Rng(2)};
+  const std::vector<Rng> before = noise;
   RolloutCollector collector;
   RolloutBatch batch;
   std::vector<sim::FinishedEpisode> episodes;

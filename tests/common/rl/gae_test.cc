@@ -3,14 +3,14 @@
 #include <cmath>
 #include <vector>
 
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "gtest/gtest.h"
 
 namespace avdrl::rl {
 namespace {
 
 RolloutBatch RandomBatch(int steps, int envs, uint64_t seed) {
-  sim::Rng rng(seed);
+  Rng rng(seed);
   RolloutBatch b;
   b.Resize(steps, envs, false);
   for (int64_t k = 0; k < b.size(); ++k) {

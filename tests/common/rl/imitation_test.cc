@@ -38,7 +38,7 @@ void CheckImitationGradient(const proto::ModelConfig& config, bool all_coordinat
   const proto::ModelSpec spec = *nn::MakeModelSpec(config);
   const nn::PolicyNet<double> net = *nn::PolicyNet<double>::Create(spec);
   std::vector<double> params = nn::InitialParametersDouble(spec, 4);
-  sim::Rng rng(6);
+  Rng rng(6);
   for (double& p : params) p += rng.Uniform(-0.05, 0.05);
   ImitationMinibatch mb;
   mb.size = 12;
@@ -82,7 +82,7 @@ TEST(ImitationLossTest, Value) {
   const proto::ModelSpec spec = *nn::MakeModelSpec(Config(proto::ARCH_MLP, 0, true));
   const nn::PolicyNet<double> net = *nn::PolicyNet<double>::Create(spec);
   const std::vector<double> params = nn::InitialParametersDouble(spec, 4);
-  sim::Rng rng(1);
+  Rng rng(1);
   ImitationMinibatch mb;
   mb.size = 3;
   mb.observations = testing::RandomObservations(3, &rng);

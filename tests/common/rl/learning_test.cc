@@ -45,9 +45,9 @@ TEST(PpoLearningTest, ReachesTheTargetReturnOnPointEnv) {
   options.gamma = 0.9;
   PpoUpdater updater(&net, options);
   nn::Adam adam(net.num_params(), options.adam);
-  sim::Rng rng(3);
+  Rng rng(3);
   testing::PointEnv env(kEnvs, 5);
-  std::vector<sim::Rng> noise;
+  std::vector<Rng> noise;
   for (int e = 0; e < kEnvs; ++e) noise.emplace_back(1000 + e);
   RolloutCollector collector;
   RolloutBatch batch;
@@ -96,7 +96,7 @@ TEST(ImitationLearningTest, StudentActionErrorFallsBelowBound) {
   const sim::SimParams sim_params = *sim::SimParams::FromProto(sim_config);
   SimVectorEnv env(&sim_params, kEnvs, 1);
   SimVectorEnv held_out_env(&sim_params, kEnvs, 999);
-  std::vector<sim::Rng> noise;
+  std::vector<Rng> noise;
   for (int e = 0; e < kEnvs; ++e) noise.emplace_back(50 + e);
   const PolicyRef expert_ref{&expert, expert_params.data()};
   RolloutCollector collector;
@@ -117,7 +117,7 @@ TEST(ImitationLearningTest, StudentActionErrorFallsBelowBound) {
   options.learning_rate = 1e-3;
   ImitationUpdater updater(&student, options);
   nn::Adam adam(student.num_params(), options.adam);
-  sim::Rng rng(4);
+  Rng rng(4);
   RolloutBatch batch;
   for (int u = 0; u < kUpdates; ++u) {
     collector.Collect(&env, expert_ref, &expert_ref, false, &noise, kSteps, &batch, &episodes);

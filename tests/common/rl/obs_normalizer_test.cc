@@ -12,7 +12,7 @@
 #include "common/rl/checkpoint.h"
 #include "common/nn/model_spec.h"
 #include "common/nn/policy_net.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 #include "gtest/gtest.h"
 
 namespace avdrl::rl {
@@ -22,7 +22,7 @@ constexpr int kObs = 35;
 
 // Observations shaped like the simulator's: presence 1 for the ego and for the first `present`
 // other rows (0 and zeros beyond), features of different scales and offsets per column.
-std::vector<float> Observations(int n, sim::Rng* rng) {
+std::vector<float> Observations(int n, Rng* rng) {
   std::vector<float> obs(static_cast<size_t>(n) * kObs, 0.0f);
   const double centre[5] = {1, 0.3, 0.5, 0.02, 0}, spread[5] = {0, 0.2, 0.4, 0.05, 0.01};
   for (int k = 0; k < n; ++k) {
@@ -38,7 +38,7 @@ std::vector<float> Observations(int n, sim::Rng* rng) {
 }
 
 TEST(ObsNormalizerTest, StatisticsEqualANaiveTwoPassComputation) {
-  sim::Rng rng(5);
+  Rng rng(5);
   ObsNormalizer norm;
   std::vector<float> all;
   for (int b = 0; b < 4; ++b) {
@@ -103,7 +103,7 @@ TEST(ObsNormalizerTest, FoldedNetworkOnRawInputsEqualsTheNetworkOnNormalisedInpu
     mc.set_architecture(arch);
     const proto::ModelSpec spec = *nn::MakeModelSpec(mc);
     const nn::PolicyNet<float> net = *nn::PolicyNet<float>::Create(spec);
-    sim::Rng rng(11);
+    Rng rng(11);
     std::vector<float> trained = nn::InitialParameters(spec, 7);
     for (float& p : trained) p += static_cast<float>(rng.Uniform(-0.05, 0.05));
     ObsNormalizer norm;
@@ -146,7 +146,7 @@ TEST(ObsNormalizerTest, FoldedNetworkOnRawInputsEqualsTheNetworkOnNormalisedInpu
 }
 
 TEST(ObsNormalizerTest, StateRoundTripsAndBadStatesAreDataLoss) {
-  sim::Rng rng(2);
+  Rng rng(2);
   ObsNormalizer norm;
   const std::vector<float> obs = Observations(64, &rng);
   norm.Update(obs.data(), 64);

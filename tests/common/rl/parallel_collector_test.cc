@@ -67,7 +67,7 @@ TEST(ParallelCollectorTest, EqualsOneCollectorOverAllCopiesForAnyThreadCount) {
     // The oracle.
     SimVectorEnv one_env(&params, envs, seed_base);
     RolloutCollector one;
-    std::vector<sim::Rng> one_noise;
+    std::vector<Rng> one_noise;
     for (int e = 0; e < envs; ++e) one_noise.emplace_back(ActionNoiseSeed(seed, e));
     std::vector<RolloutBatch> want(3);
     std::vector<std::vector<sim::FinishedEpisode>> want_episodes(3);
@@ -81,7 +81,7 @@ TEST(ParallelCollectorTest, EqualsOneCollectorOverAllCopiesForAnyThreadCount) {
       const std::string what = "threads " + std::to_string(threads) + (label ? ", labels" : "");
       ParallelCollector pc(&params, envs, seed_base, threads);
       EXPECT_EQ(pc.num_threads(), std::min(threads, envs));
-      std::vector<sim::Rng> noise;
+      std::vector<Rng> noise;
       for (int e = 0; e < envs; ++e) noise.emplace_back(ActionNoiseSeed(seed, e));
       for (int c = 0; c < 3; ++c) {
         RolloutBatch got;
@@ -96,7 +96,7 @@ TEST(ParallelCollectorTest, EqualsOneCollectorOverAllCopiesForAnyThreadCount) {
         }
       }
       // The noise generators went on where the oracle's did.
-      for (int e = 0; e < envs; ++e) EXPECT_EQ(noise[e].Uniform01(), sim::Rng(one_noise[e]).Uniform01()) << what;
+      for (int e = 0; e < envs; ++e) EXPECT_EQ(noise[e].Uniform01(), Rng(one_noise[e]).Uniform01()) << what;
     }
   }
 }

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "common/rl/vector_env.h"
-#include "common/sim/rng.h"
+#include "common/util/rng.h"
 
 namespace avdrl::testing {
 
@@ -86,7 +86,7 @@ class PointEnv : public rl::VectorEnv {
   }
 
   int n_;
-  sim::Rng rng_;
+  Rng rng_;
   std::vector<double> p_, g_;
   std::vector<int> steps_;
   std::vector<double> returns_;

@@ -47,7 +47,7 @@ const Rollout& GetRollout(int heads) {
     sim.set_policy_frequency_hz(5);
     static const sim::SimParams params = *sim::SimParams::FromProto(sim);
     SimVectorEnv env(&params, kEnvs, 1);
-    std::vector<sim::Rng> noise;
+    std::vector<Rng> noise;
     for (int e = 0; e < kEnvs; ++e) noise.emplace_back(e);
     RolloutCollector collector;
     std::vector<sim::FinishedEpisode> episodes;
@@ -69,7 +69,7 @@ void BM_PpoEpoch(benchmark::State& state) {
   PpoUpdater updater(&*r.net, options);
   std::vector<float> params = r.params;
   nn::Adam adam(r.net->num_params(), options.adam);
-  sim::Rng rng(1);
+  Rng rng(1);
   for (auto _ : state) {
     const PpoStats stats = updater.Update(r.batch, 3e-4, &params, &adam, &rng);
     benchmark::DoNotOptimize(stats.policy_loss);

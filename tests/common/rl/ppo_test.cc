@@ -51,7 +51,7 @@ proto::ModelConfig Paper(int heads) {
 // +-0.6 (so some ratios are clipped at 0.2), old values off by up to +-0.6.
 PpoMinibatch MakeMinibatch(const nn::PolicyNet<double>& net, const std::vector<double>& params,
                            int n, uint64_t seed) {
-  sim::Rng rng(seed);
+  Rng rng(seed);
   PpoMinibatch mb;
   mb.size = n;
   mb.observations = testing::RandomObservations(n, &rng);
@@ -77,7 +77,7 @@ void CheckPpoLossGradient(const proto::ModelConfig& config, bool all_coordinates
   const proto::ModelSpec spec = *nn::MakeModelSpec(config);
   const nn::PolicyNet<double> net = *nn::PolicyNet<double>::Create(spec);
   std::vector<double> params = nn::InitialParametersDouble(spec, 3);
-  sim::Rng rng(8);
+  Rng rng(8);
   for (double& p : params) p += rng.Uniform(-0.05, 0.05);
   params[net.log_std_offset()] = -0.3;
   params[net.log_std_offset() + 1] = 0.2;
@@ -166,7 +166,7 @@ HighwayRollout CollectHighway(int heads, int steps, int envs, uint64_t seed) {
   sim.set_policy_frequency_hz(5);
   static const sim::SimParams params = *sim::SimParams::FromProto(sim);
   SimVectorEnv env(&params, envs, seed);
-  std::vector<sim::Rng> noise;
+  std::vector<Rng> noise;
   for (int e = 0; e < envs; ++e) noise.emplace_back(100 + e);
   RolloutCollector collector;
   std::vector<sim::FinishedEpisode> episodes;
@@ -187,7 +187,7 @@ TEST(PpoUpdaterTest, RatioIsExactlyOneOnTheFirstMinibatch) {
       options.num_epochs = 2;
       PpoUpdater updater(&*r.net, options);
       nn::Adam adam(r.net->num_params(), options.adam);
-      sim::Rng rng(1);
+      Rng rng(1);
       const PpoStats stats = updater.Update(r.batch, 3e-4, &r.params, &adam, &rng);
       EXPECT_EQ(stats.first_minibatch_max_abs_ratio_deviation, 0.0) << heads << " " << threads;
       EXPECT_EQ(stats.minibatches, 2 * 128 / 64);
@@ -198,7 +198,7 @@ TEST(PpoUpdaterTest, RatioIsExactlyOneOnTheFirstMinibatch) {
       for (float& p : r2.params) p *= 1.01f;
       PpoUpdater updater2(&*r2.net, options);
       nn::Adam adam2(r2.net->num_params(), options.adam);
-      sim::Rng rng2(1);
+      Rng rng2(1);
       EXPECT_GT(updater2.Update(r2.batch, 3e-4, &r2.params, &adam2, &rng2)
                     .first_minibatch_max_abs_ratio_deviation,
                 0.0);
@@ -215,7 +215,7 @@ TEST(PpoUpdaterTest, NonFiniteMinibatchesAreSkippedNotStepped) {
   options.num_epochs = 1;
   PpoUpdater updater(&*r.net, options);
   nn::Adam adam(r.net->num_params(), options.adam);
-  sim::Rng rng(1);
+  Rng rng(1);
   rl::RolloutBatch poisoned = r.batch;
   for (float& v : poisoned.values) v = 3e38f;
   for (float& x : poisoned.rewards) x = 3e38f;
@@ -243,7 +243,7 @@ TEST(PpoUpdaterTest, DeterministicAndThreadCountsAgree) {
     options.num_epochs = 3;
     PpoUpdater updater(&*r.net, options);
     nn::Adam adam(r.net->num_params(), options.adam);
-    sim::Rng rng(2);
+    Rng rng(2);
     updater.Update(r.batch, 3e-4, &r.params, &adam, &rng);
     results.push_back(r.params);
   }
@@ -265,7 +265,7 @@ TEST(PpoUpdaterTest, TargetKlStopsEarly) {
   options.target_kl = 1e-7;
   PpoUpdater updater(&*r.net, options);
   nn::Adam adam(r.net->num_params(), options.adam);
-  sim::Rng rng(2);
+  Rng rng(2);
   const PpoStats stats = updater.Update(r.batch, 3e-3, &r.params, &adam, &rng);
   EXPECT_TRUE(stats.early_stopped);
   EXPECT_EQ(stats.epochs, 1);

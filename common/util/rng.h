@@ -1,14 +1,15 @@
-// The simulator's random number generator: a seeded 64-bit Mersenne Twister with explicitly defined
-// conversions, so the same seed gives the same numbers with any compiler or standard library.
-#ifndef AVDRL_COMMON_SIM_RNG_H_
-#define AVDRL_COMMON_SIM_RNG_H_
+// The project's random number generator (simulator, initialisation, action noise, sweeps): a
+// seeded 64-bit Mersenne Twister with explicitly defined conversions, so the same seed gives the
+// same numbers with any compiler or standard library.
+#ifndef AVDRL_COMMON_UTIL_RNG_H_
+#define AVDRL_COMMON_UTIL_RNG_H_
 
 #include <cstdint>
 #include <random>
 #include <sstream>
 #include <string>
 
-namespace avdrl::sim {
+namespace avdrl {
 
 // Not thread-safe; each environment copy owns one.
 class Rng {
@@ -54,6 +55,6 @@ class Rng {
   std::mt19937_64 engine_;
 };
 
-}  // namespace avdrl::sim
+}  // namespace avdrl
 
-#endif  // AVDRL_COMMON_SIM_RNG_H_
+#endif  // AVDRL_COMMON_UTIL_RNG_H_
