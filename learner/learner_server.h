@@ -19,6 +19,7 @@
 #include "learner/learner_state.h"
 #include "proto/service.pb.h"
 #include "common/service/log_limiter.h"
+#include "common/sim/shapes.h"
 #include "zmq.hpp"
 
 namespace avdrl::learner {
@@ -40,8 +41,8 @@ struct ServerOptions {
   int chunk_queue = 16;
   std::chrono::milliseconds linger{1000};
   std::chrono::milliseconds expiry_check{100};
-  int obs_size = 35;
-  int action_dim = 2;
+  int obs_size = sim::kObsSize;
+  int action_dim = sim::kActionDim;
   int chunk_steps = 64;
   // Sets security options (CURVE server keys, ZAP domain) on each socket before it binds.
   std::function<void(zmq::socket_t&)> socket_setup;

@@ -8,18 +8,19 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "common/sim/shapes.h"
 #include "proto/model.pb.h"
 #include "proto/train.pb.h"
 
 namespace avdrl::nn {
 
 // The observation and action shapes every model has (the simulator's, common/sim/observation.h).
-inline constexpr int kObservationRows = 7;
-inline constexpr int kObservationColumns = 5;
-inline constexpr int kObservationSize = kObservationRows * kObservationColumns;
+inline constexpr int kObservationRows = sim::kObsRows;
+inline constexpr int kObservationColumns = sim::kObsCols;
+inline constexpr int kObservationSize = sim::kObsSize;
 inline constexpr int kPresenceColumn = 0;
 inline constexpr float kPresenceThreshold = 0.5f;  // rl-agents: mask = presence < 0.5
-inline constexpr int kActionDim = 2;                // (throttle, steering)
+inline constexpr int kActionDim = sim::kActionDim;  // (throttle, steering)
 
 // Validates `config` (errors are InvalidArgument naming the field as "<field_prefix>.<name>",
 // e.g. "model.attention_heads") and builds the spec: sizes, tensor table, parameter count.

@@ -8,11 +8,12 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "common/sim/shapes.h"
 
 namespace avdrl::rl {
 
-inline constexpr int kObsSize = 35;   // 7 x 5 floats, row-major (common/sim/observation.h)
-inline constexpr int kActionDim = 2;  // (throttle, steering)
+inline constexpr int kObsSize = sim::kObsSize;      // 7 x 5 floats, row-major (common/sim/shapes.h)
+inline constexpr int kActionDim = sim::kActionDim;  // (throttle, steering)
 
 // Step t of env copy e is at index t * num_envs + e (per-step arrays are step-major).
 struct RolloutBatch {

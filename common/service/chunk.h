@@ -7,13 +7,14 @@
 #include <string>
 
 #include "common/service/messages.h"
+#include "common/sim/shapes.h"
 #include "proto/wire.pb.h"
 
 namespace avdrl::service {
 
 struct ChunkShape {
-  int obs_size = 35;    // floats per observation
-  int action_dim = 2;
+  int obs_size = sim::kObsSize;  // floats per observation
+  int action_dim = sim::kActionDim;
   int max_envs = 1 << 16;
   int max_steps = 1 << 16;
 };

@@ -12,13 +12,11 @@
 #include <array>
 
 #include "common/sim/params.h"
+#include "common/sim/shapes.h"
 #include "common/sim/traffic.h"
 
 namespace avdrl::sim {
 
-inline constexpr int kObsRows = 7;
-inline constexpr int kObsCols = 5;
-inline constexpr int kObsSize = kObsRows * kObsCols;
 
 enum Slot : int {
   kSlotEgo = 0,
