@@ -2,7 +2,5 @@
 add_subdirectory(util)
 add_subdirectory(sim)
 foreach(sub nn rl causal service)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
-    add_subdirectory(${sub})
-  endif()
+  add_subdirectory(${sub})
 endforeach()

@@ -1,7 +1,5 @@
 # evaluator/: the evaluator library and binaries (avdrl-model, avdrl-evaluator).
 # Each tool keeps its own CMake fragment so that it can be built on its own.
 foreach(part model_tool evaluator)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}.cmake)
-    include(${CMAKE_CURRENT_SOURCE_DIR}/${part}.cmake)
-  endif()
+  include(${CMAKE_CURRENT_SOURCE_DIR}/${part}.cmake)
 endforeach()

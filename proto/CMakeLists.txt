@@ -4,13 +4,9 @@
 set(AVDRL_PROTO_OUT ${PROJECT_BINARY_DIR}/proto)
 file(MAKE_DIRECTORY ${AVDRL_PROTO_OUT})
 
-# The schema files, in dependency order. Files not written yet are skipped.
-set(AVDRL_PROTO_FILES sim.proto)
-foreach(f model.proto train.proto service.proto run.proto checkpoint.proto wire.proto eval.proto sweep.proto)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${f})
-    list(APPEND AVDRL_PROTO_FILES ${f})
-  endif()
-endforeach()
+# The schema files, in dependency order.
+set(AVDRL_PROTO_FILES sim.proto model.proto train.proto service.proto run.proto checkpoint.proto wire.proto
+    eval.proto sweep.proto)
 
 add_library(avdrl_proto STATIC ${AVDRL_PROTO_FILES})
 protobuf_generate(TARGET avdrl_proto LANGUAGE cpp PROTOC_OUT_DIR ${AVDRL_PROTO_OUT})

@@ -4,9 +4,7 @@
 # as common/causal's tests); the trace form's tests check the .dot fallback without it.
 foreach(t stats lane_change metrics trace_io checkpoint_source episode_runner explain commands gnuplot curves
           causality causal_subcommand intervene replay)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}_test.cc)
-    avdrl_add_test(evaluator_${t}_test SOURCES ${t}_test.cc DEPS avdrl_evaluator LABELS evaluator)
-  endif()
+  avdrl_add_test(evaluator_${t}_test SOURCES ${t}_test.cc DEPS avdrl_evaluator LABELS evaluator)
 endforeach()
 
 # The command-line test: a fixture writes checkpoints, then the real binary runs every subcommand.

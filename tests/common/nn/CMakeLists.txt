@@ -28,20 +28,16 @@ if(Python3_Interpreter_FOUND AND TARGET avdrl-model AND TARGET avdrl-train)
 endif()
 
 # avdrl-model forward on avdrl-sim replay's observation CSVs (infinite TTC columns).
-if(TARGET avdrl-model AND TARGET avdrl-sim)
-  add_test(NAME nn_model_forward_on_replay_obs
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/model_forward_obs_test.sh $<TARGET_FILE:avdrl-sim>
-            $<TARGET_FILE:avdrl-model> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/model_forward_obs)
-endif()
+add_test(NAME nn_model_forward_on_replay_obs
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/model_forward_obs_test.sh $<TARGET_FILE:avdrl-sim>
+          $<TARGET_FILE:avdrl-model> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/model_forward_obs)
 
 # The ONNX export: structure and the C++ ONNX checker (onnx_export_test.cc); the Python checker and
 # ONNX Runtime against avdrl-model forward on the checked-in models (onnx_export_test.sh, skipped
 # without node, onnxruntime-node in build/npm or python3-onnx; scripts/test.sh installs the runtime).
 avdrl_add_test(avdrl_nn_onnx_test SOURCES onnx_export_test.cc DEPS avdrl_nn_onnx onnx)
-if(TARGET avdrl-model AND TARGET avdrl-sim)
-  add_test(NAME nn_onnx_runtime_test
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/onnx_export_test.sh $<TARGET_FILE:avdrl-sim>
-            $<TARGET_FILE:avdrl-model> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/npm
-            ${CMAKE_CURRENT_BINARY_DIR}/onnx_export)
-  set_tests_properties(nn_onnx_runtime_test PROPERTIES LABELS onnx TIMEOUT 300 SKIP_RETURN_CODE 77)
-endif()
+add_test(NAME nn_onnx_runtime_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/onnx_export_test.sh $<TARGET_FILE:avdrl-sim>
+          $<TARGET_FILE:avdrl-model> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/npm
+          ${CMAKE_CURRENT_BINARY_DIR}/onnx_export)
+set_tests_properties(nn_onnx_runtime_test PROPERTIES LABELS onnx TIMEOUT 300 SKIP_RETURN_CODE 77)
