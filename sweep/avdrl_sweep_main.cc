@@ -95,7 +95,7 @@ int main(int argc, char** argv) {
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   options.parallel = parallel > 0 ? parallel
                                   : (sweep->parallel() > 0 ? sweep->parallel()
-                                                           : std::max(1, cores / avdrl::sweep::TrialThreads(*plan)));
+                                                           : std::max(1, cores / plan->update_threads));
   options.stop = &g_stop;
   options.console = &std::cout;
   std::signal(SIGINT, OnSignal);

@@ -189,16 +189,6 @@ absl::StatusOr<proto::RunConfig> TrialRunConfig(const SweepPlan& plan, const Tri
   return config;
 }
 
-int TrialThreads(const SweepPlan& plan) {
-  int threads = 1;
-  for (const Trial& t : plan.trials) {
-    absl::StatusOr<proto::RunConfig> c = TrialRunConfig(plan, t);
-    if (!c.ok()) continue;  // PlanSweep has built every trial's config already
-    threads = std::max({threads, c->ppo().num_threads(), c->imitation().num_threads()});
-  }
-  return threads;
-}
-
 absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::string& sweep_file_dir) {
   if (absl::Status s = ValidateSweepConfig(sweep); !s.ok()) return s;
   SweepPlan plan;
@@ -289,6 +279,8 @@ absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::
                                                 rc->train().expert_checkpoint(),
                                                 "' does not exist (relative paths are relative to the working directory)"));
       }
+      plan.update_threads =
+          std::max({plan.update_threads, rc->ppo().num_threads(), rc->imitation().num_threads()});
       plan.trials.push_back(std::move(t));
     }
   }

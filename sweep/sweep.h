@@ -48,6 +48,9 @@ struct SweepPlan {
   std::vector<int64_t> rung_steps;
   int configs = 0;
   std::vector<Trial> trials;     // configuration-major: every seed of configuration 0 first
+  // The most threads one trial's updates use (ppo.num_threads, imitation.num_threads over the
+  // trials); the default `parallel` is the cores divided by it, so that trials never share a core.
+  int update_threads = 1;
 };
 
 // Checks a sweep file's fields (InvalidArgument naming the field): one base, parameters with a
@@ -67,11 +70,6 @@ absl::StatusOr<SweepPlan> PlanSweep(const proto::SweepConfig& sweep, const std::
 
 // The RunConfig a trial trains (the base plus the trial's overrides).
 absl::StatusOr<proto::RunConfig> TrialRunConfig(const SweepPlan& plan, const Trial& trial);
-
-// The most threads one trial's updates use (ppo.num_threads, imitation.num_threads over the
-// trials); the default `parallel` is the cores divided by it, so that trials never share a core.
-// 1 for a plan without trials.
-int TrialThreads(const SweepPlan& plan);
 
 // The median rule: prune when at least min_trials values are known at the rung, counting this
 // one, and `value` is below the median of the `earlier` ones. NaN values count as -infinity.

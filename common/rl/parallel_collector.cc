@@ -5,20 +5,6 @@
 #include "common/nn/check.h"
 
 namespace avdrl::rl {
-namespace {
-
-// Copies rows [0, n) of a group's per-step array (T x n rows of `width`) into rows [begin, begin + n)
-// of the merged one (T x E rows).
-template <typename T>
-void MergeStepMajor(const std::vector<T>& part, int steps, int n, int begin, int envs, int width,
-                    std::vector<T>* merged) {
-  for (int t = 0; t < steps; ++t) {
-    std::copy_n(part.data() + (int64_t{t} * n) * width, static_cast<size_t>(n) * width,
-                merged->data() + (int64_t{t} * envs + begin) * width);
-  }
-}
-
-}  // namespace
 
 ParallelCollector::ParallelCollector(const sim::SimParams* params, int num_envs, uint64_t seed_base,
                                      int threads)
@@ -50,24 +36,10 @@ void ParallelCollector::Collect(const PolicyRef& acting, const PolicyRef* labele
     g.collector.Collect(g.env.get(), acting, labeler, deterministic, &g.noise, steps, &g.batch, &g.episodes,
                         &g.episode_steps);
   });
-  const bool label = labeler != nullptr;
-  batch->Resize(steps, num_envs_, label);
+  batch->Resize(steps, num_envs_, labeler != nullptr);
   for (Group& g : groups_) {
-    const int n = g.end - g.begin;
     if (!deterministic) std::copy(g.noise.begin(), g.noise.end(), noise->begin() + g.begin);
-    MergeStepMajor(g.batch.observations, steps, n, g.begin, num_envs_, kObsSize, &batch->observations);
-    MergeStepMajor(g.batch.actions, steps, n, g.begin, num_envs_, kActionDim, &batch->actions);
-    MergeStepMajor(g.batch.log_probs, steps, n, g.begin, num_envs_, 1, &batch->log_probs);
-    MergeStepMajor(g.batch.values, steps, n, g.begin, num_envs_, 1, &batch->values);
-    MergeStepMajor(g.batch.rewards, steps, n, g.begin, num_envs_, 1, &batch->rewards);
-    MergeStepMajor(g.batch.terminated, steps, n, g.begin, num_envs_, 1, &batch->terminated);
-    MergeStepMajor(g.batch.truncated, steps, n, g.begin, num_envs_, 1, &batch->truncated);
-    MergeStepMajor(g.batch.final_values, steps, n, g.begin, num_envs_, 1, &batch->final_values);
-    std::copy(g.batch.last_values.begin(), g.batch.last_values.end(), batch->last_values.begin() + g.begin);
-    if (label) {
-      MergeStepMajor(g.batch.expert_means, steps, n, g.begin, num_envs_, kActionDim, &batch->expert_means);
-      MergeStepMajor(g.batch.expert_values, steps, n, g.begin, num_envs_, 1, &batch->expert_values);
-    }
+    PlaceEnvColumns(g.batch, g.begin, batch);
   }
   // Episodes in the order one collector appends them: by step, then by copy (groups are in copy
   // order and each group's episodes of one step are in copy order).

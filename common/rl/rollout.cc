@@ -1,5 +1,7 @@
 #include "common/rl/rollout.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <string>
 
@@ -36,7 +38,37 @@ absl::Status CheckFlags(const std::vector<uint8_t>& v, int64_t expected, const c
   return absl::OkStatus();
 }
 
+// Rows [0, n) of each of T steps of `part` (width floats a row) to rows [begin, begin + n) of `whole`.
+template <typename T>
+void PlaceStepMajor(const std::vector<T>& part, int steps, int n, int begin, int envs, int width,
+                    std::vector<T>* whole) {
+  for (int t = 0; t < steps; ++t) {
+    std::copy_n(part.data() + (int64_t{t} * n) * width, static_cast<size_t>(n) * width,
+                whole->data() + (int64_t{t} * envs + begin) * width);
+  }
+}
+
 }  // namespace
+
+void PlaceEnvColumns(const RolloutBatch& part, int begin, RolloutBatch* whole) {
+  const int steps = part.num_steps, n = part.num_envs, envs = whole->num_envs;
+  auto place = [&](const auto& from, auto* to, int width) {
+    PlaceStepMajor(from, steps, n, begin, envs, width, to);
+  };
+  place(part.observations, &whole->observations, kObsSize);
+  place(part.actions, &whole->actions, kActionDim);
+  place(part.log_probs, &whole->log_probs, 1);
+  place(part.values, &whole->values, 1);
+  place(part.rewards, &whole->rewards, 1);
+  place(part.terminated, &whole->terminated, 1);
+  place(part.truncated, &whole->truncated, 1);
+  place(part.final_values, &whole->final_values, 1);
+  std::copy(part.last_values.begin(), part.last_values.end(), whole->last_values.begin() + begin);
+  if (!part.expert_means.empty()) {
+    place(part.expert_means, &whole->expert_means, kActionDim);
+    place(part.expert_values, &whole->expert_values, 1);
+  }
+}
 
 void RolloutBatch::Resize(int steps, int envs, bool with_expert_labels) {
   num_steps = steps;

@@ -42,6 +42,11 @@ struct RolloutBatch {
   void Resize(int steps, int envs, bool with_expert_labels);
 };
 
+// Copies every array of `part` (T x n copies) into copies [begin, begin + n) of `whole` (T x E,
+// already sized with expert labels iff part has them): the inverse of splitting a batch by env
+// copies, as ParallelCollector merges its groups. REQUIRES: same T, begin + n <= E.
+void PlaceEnvColumns(const RolloutBatch& part, int begin, RolloutBatch* whole);
+
 // OK when every array has the size T x E asks for and every number is finite (expert arrays
 // only when `need_expert_labels`). InvalidArgument naming the first bad array otherwise.
 absl::Status ValidateRolloutBatch(const RolloutBatch& batch, bool need_expert_labels);

@@ -320,20 +320,22 @@ bool Traffic::Mobil(const SimParams& p, int i, int candidate_lane, double self_f
                     OldLaneTerms* old_terms) const {
   // Each IdmAcceleration of highway-env's mobil(), with the free-road terms shared where the
   // (caller, vehicle) pair repeats.
+  auto free_term = [&](int v) { return v != kNoVehicle ? FreeRoadTerm(p, i, v) : 0.0; };
+  auto accel = [&](int v, int front, double free) {
+    return v != kNoVehicle ? IdmFromFreeTerm(p, v, front, free) : 0.0;
+  };
   const Neighbours nn = NeighbourVehicles(i, candidate_lane);
-  const double rear_free = nn.rear != kNoVehicle ? FreeRoadTerm(p, i, nn.rear) : 0;
-  auto rear_accel = [&](int front) { return nn.rear == kNoVehicle ? 0 : IdmFromFreeTerm(p, nn.rear, front, rear_free); };
-  const double new_following_a = rear_accel(nn.front);
-  const double new_following_pred_a = rear_accel(i);
+  const double rear_free = free_term(nn.rear);
+  const double new_following_a = accel(nn.rear, nn.front, rear_free);
+  const double new_following_pred_a = accel(nn.rear, i, rear_free);
   if (new_following_pred_a < -p.mobil_max_braking_imposed_mps2) return false;
   if (!old_terms->known) {
     const Neighbours old = NeighbourVehicles(i, vehicles_[i].lane);
     // No route on the highway: the acceleration-gain branch.
+    const double old_rear_free = free_term(old.rear);
     old_terms->self_a = IdmFromFreeTerm(p, i, old.front, self_free_term);
-    const double old_rear_free = old.rear != kNoVehicle ? FreeRoadTerm(p, i, old.rear) : 0;
-    old_terms->old_following_a = old.rear == kNoVehicle ? 0 : IdmFromFreeTerm(p, old.rear, i, old_rear_free);
-    old_terms->old_following_pred_a =
-        old.rear == kNoVehicle ? 0 : IdmFromFreeTerm(p, old.rear, old.front, old_rear_free);
+    old_terms->old_following_a = accel(old.rear, i, old_rear_free);
+    old_terms->old_following_pred_a = accel(old.rear, old.front, old_rear_free);
     old_terms->known = true;
   }
   const double self_pred_a = IdmFromFreeTerm(p, i, nn.front, self_free_term);

@@ -115,22 +115,22 @@ TEST(SweepPlanTest, GridCrossesValuesLastFastestTimesSeeds) {
   EXPECT_EQ(rc->train().total_env_steps(), 4096);
 }
 
-TEST(SweepPlanTest, TrialThreadsIsTheLargestUpdateThreadCount) {
+TEST(SweepPlanTest, UpdateThreadsIsTheLargestOfTheTrials) {
   // The paper presets update on 2 threads; a varied thread count counts at its largest.
   absl::StatusOr<SweepPlan> plan = PlanSweep(Parse("base_preset: 'paper_baseline' seeds: 0"), ".");
   ASSERT_TRUE(plan.ok()) << plan.status();
-  EXPECT_EQ(TrialThreads(*plan), 2);
+  EXPECT_EQ(plan->update_threads, 2);
   plan = PlanSweep(Parse("base_preset: 'paper_sb3_baseline' seeds: 0"), ".");
   ASSERT_TRUE(plan.ok()) << plan.status();
-  EXPECT_EQ(TrialThreads(*plan), 1);
+  EXPECT_EQ(plan->update_threads, 1);
   plan = PlanSweep(Parse("base_preset: 'paper_baseline' set: 'ppo.num_threads=1' seeds: 0"), ".");
   ASSERT_TRUE(plan.ok()) << plan.status();
-  EXPECT_EQ(TrialThreads(*plan), 1);
+  EXPECT_EQ(plan->update_threads, 1);
   plan = PlanSweep(Parse("base_preset: 'paper_sb3_baseline' "
                          "parameter { field: 'imitation.num_threads' values: '1' values: '3' } seeds: 0"),
                    ".");
   ASSERT_TRUE(plan.ok()) << plan.status();
-  EXPECT_EQ(TrialThreads(*plan), 3);
+  EXPECT_EQ(plan->update_threads, 3);
 }
 
 TEST(SweepPlanTest, SeedPlaceholderInFixedOverrides) {
