@@ -30,7 +30,7 @@ class HostsTest : public ::testing::Test {
     ASSERT_EQ(keys.code, 0) << keys.output;
     testing::WriteText(Path("hosts"),
                        "# a test cluster\nlearner hostA 127.0.0.1\nactor hostB 2 1\nactor hostC 1 1 2\n");
-    port_ = testing::FreePort();
+    port_ = testing::FreePortBlock(4);  // run.sh binds port_ + 0..3 (the last for metrics)
   }
   void TearDown() override {
     reaper_.KillAll();

@@ -34,40 +34,9 @@ using testing::ReadText;
 using testing::RunCommand;
 using testing::WaitUntil;
 using testing::WriteText;
+using testing::FreePortBlock;
 
 constexpr const char* kTools[] = {"munged", "slurmctld", "slurmd", "sbatch", "scontrol", "sinfo", "scancel", "srun"};
-
-// Whether a TCP port can be bound on every address now (as the learner binds 0.0.0.0).
-bool PortFree(int port) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return false;
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_ANY);
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  const bool ok = bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0;
-  close(fd);
-  return ok;
-}
-
-// The first of `n` consecutive free ports, outside the kernel's ephemeral range: srun, slurmstepd
-// and every outgoing connection take ports there at any time, so a block found free there (the
-// job's four ports, AVDRL_PORT_BASE + 0..3) can be taken before the learner binds it.
-int FreePortBlock(int n) {
-  int lo = 32768, hi = 60999;
-  std::ifstream("/proc/sys/net/ipv4/ip_local_port_range") >> lo >> hi;
-  int first = 10000, last = lo - n;
-  if (last - first < 1000) first = hi + 1, last = 65535 - n;  // an unusual range: above it
-  std::mt19937 rng(std::random_device{}());
-  std::uniform_int_distribution<int> pick(first, std::max(first, last));
-  for (int attempt = 0; attempt < 1000; ++attempt) {
-    const int base = pick(rng);
-    bool free = true;
-    for (int k = 0; k < n && free; ++k) free = PortFree(base + k);
-    if (free) return base;
-  }
-  return FreePort();
-}
 
 class SlurmTest : public ::testing::Test {
  protected:
