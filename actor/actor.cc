@@ -3,13 +3,13 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <future>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "common/nn/model_spec.h"
 #include "common/rl/config.h"
 #include "common/rl/seeds.h"
+#include "common/service/chunk_codec.h"
 #include "common/service/endpoint.h"
 #include "common/service/messages.h"
 #include "spdlog/spdlog.h"
@@ -45,16 +45,6 @@ bool Newer(const proto::PolicyWeights& a, const proto::PolicyWeights& b) {
 }
 
 }  // namespace
-
-struct Actor::Group {
-  int begin = 0;  // global index of the first env copy
-  int count = 0;
-  std::unique_ptr<rl::SimVectorEnv> env;
-  std::vector<Rng> noise;
-  rl::RolloutCollector collector;
-  rl::RolloutBatch batch;
-  std::vector<sim::FinishedEpisode> finished;
-};
 
 Actor::Actor(zmq::context_t* context, ActorOptions options)
     : context_(context), options_(std::move(options)) {
@@ -120,21 +110,11 @@ absl::Status Actor::Configure(const proto::Welcome& welcome, int requested_envs)
     sim_params_.emplace(*params);
     env_begin_ = welcome.env_begin();
     num_envs_ = welcome.num_envs();
-    groups_.clear();
-    const int g = std::min(options_.threads, num_envs_);
     const uint64_t seed = config_.train().seed();
-    for (int k = 0; k < g; ++k) {
-      auto group = std::make_unique<Group>();
-      const int lo = num_envs_ * k / g, hi = num_envs_ * (k + 1) / g;
-      group->begin = env_begin_ + lo;
-      group->count = hi - lo;
-      group->env = std::make_unique<rl::SimVectorEnv>(&*sim_params_, group->count,
-                                                      rl::EnvSeedBase(seed) + group->begin);
-      for (int e = 0; e < group->count; ++e) {
-        group->noise.emplace_back(rl::ActionNoiseSeed(seed, group->begin + e));
-      }
-      groups_.push_back(std::move(group));
-    }
+    collector_ = std::make_unique<rl::ParallelCollector>(&*sim_params_, num_envs_,
+                                                         rl::EnvSeedBase(seed) + env_begin_, options_.threads);
+    noise_.clear();
+    for (int e = 0; e < num_envs_; ++e) noise_.emplace_back(rl::ActionNoiseSeed(seed, env_begin_ + e));
   }
   // Sockets toward the learner's other ports (same host as the control socket).
   if (!push_ || welcome.trajectory_port() != static_cast<uint32_t>(trajectory_port_)) {
@@ -328,22 +308,8 @@ void Actor::Produce(proto::TrajectoryChunk* chunk) {
   const rl::PolicyRef* labeler = imitation ? &expert : nullptr;
   const bool deterministic = imitation && config_.imitation().deterministic_actions();
   const int steps = config_.learner().chunk_steps();
-  auto collect = [&](Group* g) {
-    g->collector.Collect(g->env.get(), acting, labeler, deterministic, &g->noise, steps, &g->batch,
-                         &g->finished);
-  };
-  if (groups_.size() == 1) {
-    collect(groups_[0].get());
-  } else {
-    std::vector<std::future<void>> jobs;
-    for (size_t k = 1; k < groups_.size(); ++k) {
-      jobs.push_back(std::async(std::launch::async, collect, groups_[k].get()));
-    }
-    collect(groups_[0].get());
-    for (auto& j : jobs) j.get();
-  }
-  // Merge the groups (env-contiguous) into one step-major T x E chunk.
-  const int e_total = num_envs_;
+  finished_.clear();
+  collector_->Collect(acting, labeler, deterministic, &noise_, steps, &batch_, &finished_);
   chunk->Clear();
   chunk->set_protocol(service::kProtocolVersion);
   chunk->set_actor_id(actor_id_);
@@ -353,63 +319,8 @@ void Actor::Produce(proto::TrajectoryChunk* chunk) {
   chunk->set_phase(weights_.phase());
   chunk->set_batch_id(weights_.batch_id());
   chunk->set_chunk_index(static_cast<int32_t>(chunks_in_batch_));
-  chunk->set_env_begin(env_begin_);
-  chunk->set_num_envs(e_total);
-  chunk->set_num_steps(steps);
-  const int64_t te = static_cast<int64_t>(steps) * e_total;
-  auto* obs = chunk->mutable_observations();
-  auto* act = chunk->mutable_actions();
-  obs->Resize(static_cast<int>(te * rl::kObsSize), 0.0f);
-  act->Resize(static_cast<int>(te * rl::kActionDim), 0.0f);
-  chunk->mutable_log_probs()->Resize(static_cast<int>(te), 0.0f);
-  chunk->mutable_values()->Resize(static_cast<int>(te), 0.0f);
-  chunk->mutable_rewards()->Resize(static_cast<int>(te), 0.0f);
-  chunk->mutable_truncation_values()->Resize(static_cast<int>(te), 0.0f);
-  chunk->mutable_last_values()->Resize(e_total, 0.0f);
-  std::string term(te, '\0'), trunc(te, '\0');
-  if (imitation) {
-    chunk->mutable_expert_means()->Resize(static_cast<int>(te * rl::kActionDim), 0.0f);
-    chunk->mutable_expert_values()->Resize(static_cast<int>(te), 0.0f);
-  }
-  for (const auto& g : groups_) {
-    const rl::RolloutBatch& b = g->batch;
-    const int off = g->begin - env_begin_;
-    for (int t = 0; t < steps; ++t) {
-      for (int e = 0; e < g->count; ++e) {
-        const int64_t src = static_cast<int64_t>(t) * g->count + e;
-        const int64_t dst = static_cast<int64_t>(t) * e_total + off + e;
-        std::copy_n(&b.observations[src * rl::kObsSize], rl::kObsSize,
-                    obs->mutable_data() + dst * rl::kObsSize);
-        std::copy_n(&b.actions[src * rl::kActionDim], rl::kActionDim,
-                    act->mutable_data() + dst * rl::kActionDim);
-        chunk->set_log_probs(static_cast<int>(dst), b.log_probs[src]);
-        chunk->set_values(static_cast<int>(dst), b.values[src]);
-        chunk->set_rewards(static_cast<int>(dst), b.rewards[src]);
-        chunk->set_truncation_values(static_cast<int>(dst), b.final_values[src]);
-        term[dst] = static_cast<char>(b.terminated[src]);
-        trunc[dst] = static_cast<char>(b.truncated[src]);
-        if (imitation) {
-          chunk->set_expert_means(static_cast<int>(dst * 2), b.expert_means[src * 2]);
-          chunk->set_expert_means(static_cast<int>(dst * 2 + 1), b.expert_means[src * 2 + 1]);
-          chunk->set_expert_values(static_cast<int>(dst), b.expert_values[src]);
-        }
-      }
-    }
-    for (int e = 0; e < g->count; ++e) chunk->set_last_values(off + e, b.last_values[e]);
-    for (const sim::FinishedEpisode& f : g->finished) {
-      proto::EpisodeSummary* s = chunk->add_episodes();
-      s->set_env(g->begin + f.env);
-      s->set_episode_return(f.stats.episode_return);
-      s->set_length(f.stats.length);
-      s->set_crashed(f.stats.crashed);
-      s->set_offroad(f.stats.offroad);
-      s->set_distance_m(f.stats.distance_m);
-      s->set_mean_speed_mps(f.stats.mean_speed_mps);
-    }
-    g->finished.clear();
-  }
-  chunk->set_terminated(std::move(term));
-  chunk->set_truncated(std::move(trunc));
+  service::PackChunk(batch_, finished_, env_begin_, imitation, chunk);
+  const int64_t te = batch_.size();
   chunk->set_actor_steps_per_s(steps_per_s_);
   env_steps_ += te;
   rate_steps_ += te;

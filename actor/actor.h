@@ -7,8 +7,9 @@
 // re-registers (keeping its id and range when free) and continues with the learner's version.
 //
 // Threads: with threads > 1 the env copies are split into that many contiguous groups, each
-// collected on its own thread for a whole chunk (one hand-off per chunk). Outputs do not depend on
-// the thread count.
+// collected on its own thread for a whole chunk (rl::ParallelCollector, the code avdrl-train's
+// --collect-threads uses; one hand-off per chunk). Outputs do not depend on the thread count. The
+// chunk is written by the one chunk codec (common/service/chunk_codec.h).
 #ifndef AVDRL_ACTOR_ACTOR_H_
 #define AVDRL_ACTOR_ACTOR_H_
 
@@ -23,9 +24,12 @@
 #include "absl/status/status.h"
 #include "common/nn/policy_net.h"
 #include "common/rl/collector.h"
-#include "common/rl/vector_env.h"
+#include "common/rl/parallel_collector.h"
+#include "common/rl/rollout.h"
 #include "common/service/control_client.h"
 #include "common/sim/params.h"
+#include "common/sim/vec_env.h"
+#include "common/util/rng.h"
 #include "proto/run.pb.h"
 #include "proto/wire.pb.h"
 #include "zmq.hpp"
@@ -60,8 +64,6 @@ class Actor {
   uint32_t actor_id() const { return actor_id_; }
 
  private:
-  struct Group;  // a contiguous group of env copies collected on one thread
-
   absl::Status Register(const std::atomic<bool>* stop);
   // InvalidArgument when the Welcome's config does not validate or its env range is not within
   // the run's slots and at most requested_envs (0: any number).
@@ -93,7 +95,10 @@ class Actor {
   std::optional<sim::SimParams> sim_params_;
   std::optional<nn::PolicyNet<float>> net_, expert_net_;
   std::vector<float> expert_params_;
-  std::vector<std::unique_ptr<Group>> groups_;
+  std::unique_ptr<rl::ParallelCollector> collector_;  // the Welcome's env copies
+  std::vector<Rng> noise_;                             // their action noise, copy by copy
+  rl::RolloutBatch batch_;                             // the last chunk's samples
+  std::vector<sim::FinishedEpisode> finished_;         // and the episodes that ended in it
 
   // The current weights.
   proto::PolicyWeights weights_;

@@ -11,7 +11,7 @@ function(avdrl_add_fuzzer name)
   set_property(GLOBAL APPEND PROPERTY AVDRL_FUZZERS ${name})
 endfunction()
 
-avdrl_add_fuzzer(fuzz_chunk SOURCES fuzz_chunk.cc DEPS avdrl_learner avdrl_service avdrl_rl)
+avdrl_add_fuzzer(fuzz_chunk SOURCES fuzz_chunk.cc DEPS avdrl_learner avdrl_chunk_codec avdrl_service avdrl_rl)
 avdrl_add_fuzzer(fuzz_envelope SOURCES fuzz_envelope.cc DEPS avdrl_learner avdrl_service)
 avdrl_add_fuzzer(fuzz_config_text SOURCES fuzz_config_text.cc DEPS avdrl_learner avdrl_rl)
 avdrl_add_fuzzer(fuzz_checkpoint SOURCES fuzz_checkpoint.cc DEPS avdrl_rl avdrl_nn)

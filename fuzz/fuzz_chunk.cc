@@ -7,7 +7,7 @@
 #include "fuzz/fuzz_quiet.h"
 #include "common/rl/rollout.h"
 #include "common/service/chunk.h"
-#include "learner/chunk_placement.h"
+#include "common/service/chunk_codec.h"
 #include "proto/wire.pb.h"
 
 namespace {
@@ -26,6 +26,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (imitation && c.expert_means_size() == 0) return 0;
   avdrl::rl::RolloutBatch batch;
   batch.Resize(2 * kChunkSteps, kRunEnvs, imitation);
-  avdrl::learner::PlaceChunk(c, kChunkSteps, c.env_begin(), imitation, &batch);
+  avdrl::service::PlaceChunk(c, kChunkSteps, c.env_begin(), imitation, &batch);
   return 0;
 }

@@ -3,13 +3,13 @@
 avdrl_add_library(avdrl_learner
   SOURCES
     actor_registry.cc
-    chunk_placement.cc
     learner.cc
     learner_server.cc
     status_client.cc
   PUBLIC_DEPS
     avdrl_rl
     avdrl_service
+    avdrl_chunk_codec
     avdrl_proto
     spdlog::spdlog
     Threads::Threads

@@ -1,5 +1,4 @@
 #include "learner/learner.h"
-#include "learner/chunk_placement.h"
 
 #include <algorithm>
 #include <chrono>
@@ -24,6 +23,7 @@
 #include "common/rl/run_start.h"
 #include "common/rl/seeds.h"
 #include "common/rl/trainer.h"
+#include "common/service/chunk_codec.h"
 #include "common/service/endpoint.h"
 #include "common/sim/params.h"
 #include "common/util/proto_io.h"
@@ -60,17 +60,6 @@ const std::vector<std::string>& ServiceColumns() {
     return c;
   }();
   return cols;
-}
-
-sim::EpisodeStats ToStats(const proto::EpisodeSummary& s) {
-  sim::EpisodeStats e;
-  e.episode_return = s.episode_return();
-  e.length = s.length();
-  e.crashed = s.crashed();
-  e.offroad = s.offroad();
-  e.distance_m = s.distance_m();
-  e.mean_speed_mps = s.mean_speed_mps();
-  return e;
 }
 
 class Learner {
@@ -394,7 +383,7 @@ void Learner::Assemble() {
     for (const Share* s : order) {
       for (int k = 0; k < chunks_per_batch_; ++k) {
         const proto::TrajectoryChunk& c = *s->chunks[k];
-        PlaceChunk(c, k * steps, col, imitation, &batch_);
+        service::PlaceChunk(c, k * steps, col, imitation, &batch_);
         batch_lags_.push_back(version - c.policy_version());
         for (const auto& ep : c.episodes()) episodes_.push_back(ep);
       }
@@ -429,7 +418,7 @@ void Learner::Assemble() {
     batch_.Resize(steps, envs, imitation);
     int col = 0;
     for (const auto& c : used) {
-      PlaceChunk(c, 0, col, imitation, &batch_);
+      service::PlaceChunk(c, 0, col, imitation, &batch_);
       for (int e = 0; e < c.num_envs(); ++e) batch_.last_values[col + e] = c.last_values(e);
       col += c.num_envs();
       batch_lags_.push_back(version - c.policy_version());
@@ -506,7 +495,7 @@ absl::Status Learner::Train() {
                                      static_cast<int64_t>(episodes_.size()));
   double ret = 0, len = 0;
   for (const auto& ep : episodes_) {
-    window_.Add(ToStats(ep));
+    window_.Add(service::ToEpisodeStats(ep));
     ret += ep.episode_return();
     len += ep.length();
   }

@@ -26,6 +26,13 @@ avdrl_add_library(avdrl_service
     absl::str_format
 )
 
+# The chunk codec (chunk_codec.h): a rollout batch to and from the wire's TrajectoryChunk. Apart
+# from avdrl_service, which knows nothing of rollouts.
+avdrl_add_library(avdrl_chunk_codec
+  SOURCES chunk_codec.cc
+  PUBLIC_DEPS avdrl_rl avdrl_proto
+)
+
 # avdrl-keygen: writes a CURVE key pair (NAME.key, NAME.pub).
 avdrl_add_executable(avdrl-keygen
   SOURCES avdrl_keygen_main.cc

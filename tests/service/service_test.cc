@@ -79,8 +79,9 @@ class ServiceTest : public ::testing::Test {
     return Process(argv, absl::StrCat(dir_, "/", run_dir, (resume ? ".resumed" : ""), ".learner.log"));
   }
 
-  Process Actor(int envs, const std::string& name) {
-    return Process({Bin("avdrl-actor"), "--learner", Control(), "--envs", std::to_string(envs)},
+  Process Actor(int envs, const std::string& name, int threads = 1) {
+    return Process({Bin("avdrl-actor"), "--learner", Control(), "--envs", std::to_string(envs), "--threads",
+                    std::to_string(threads)},
                    absl::StrCat(dir_, "/", name, ".log"));
   }
 
@@ -222,7 +223,7 @@ TEST_F(ServiceTest, SynchronousRunIsReproducibleAndEqualsAvdrlTrain) {
 }
 
 // The presets' layout: updates on 2 threads (imitation and PPO), avdrl-train collecting on 2 and
-// 3 threads, the service with 1, 2 and 4 actors: all bit-identical.
+// 3 threads, the service with 1, 2 and 4 actors and with one actor on 3 threads: all bit-identical.
 TEST_F(ServiceTest, TwoThreadUpdatesEqualAvdrlTrainForOneTwoAndFourActors) {
   const std::string config = WriteConfig("c2", "seed: 6 num_envs: 4 steps_per_env: 32 total_env_steps: 512");
   {
@@ -255,6 +256,13 @@ TEST_F(ServiceTest, TwoThreadUpdatesEqualAvdrlTrainForOneTwoAndFourActors) {
     for (Process& a : as) EXPECT_EQ(a.Wait(10s), 0) << a.Log();
     EXPECT_EQ(FinalParams(run), want) << actors << " actor(s)";
   }
+  // One actor stepping its 4 copies on 3 threads (groups of 2, 1 and 1 copies, merged by the
+  // parallel collector and packed by the chunk codec).
+  Process learner = Learner(config, "threaded");
+  Process a = Actor(4, "threaded.actor", 3);
+  ASSERT_EQ(learner.Wait(60s), 0) << learner.Log();
+  EXPECT_EQ(a.Wait(10s), 0) << a.Log();
+  EXPECT_EQ(FinalParams("threaded"), want) << "one actor on 3 threads";
 }
 
 // With observation normalisation the learner and avdrl-train go through the same update
@@ -308,7 +316,7 @@ TEST_F(ServiceTest, ImitationThenPpoMatchesAvdrlTrain) {
         ss.str(), {{"model { architecture: ARCH_MLP }", "model { architecture: ARCH_EGO_ATTENTION attention_heads: 2 }"}});
   }
   Process learner = Learner(config, "dist");
-  Process a1 = Actor(3, "actor1");
+  Process a1 = Actor(3, "actor1", 2);  // on 2 threads: the expert's labels merged too
   Process a2 = Actor(1, "actor2");
   ASSERT_EQ(learner.Wait(90s), 0) << learner.Log();
   EXPECT_EQ(a1.Wait(10s), 0) << a1.Log();
