@@ -39,15 +39,16 @@ data:
       embedding_hidden_size: 64
       head_hidden_layers: 2
       head_hidden_size: 64
-      log_std_init: 0
+      log_std_init: -1          # exploration standard deviation 0.37 at the start (SB3: 0, i.e. 1)
     }
 
-    # PPO with Stable-Baselines3's defaults (docs/training.md section 12.1); every field is listed so the
-    # preset reads on its own.
+    # PPO tuned for competent drivers (docs/tuning.md: the sweeps, five seeds a setting, and why each
+    # value won); every field is listed so the preset reads on its own. The first reproduction's
+    # Stable-Baselines3 defaults are paper_sb3*.pbtxt.
     ppo {
       learning_rate: 3e-4
-      learning_rate_schedule: LR_CONSTANT
-      minibatch_size: 64
+      learning_rate_schedule: LR_LINEAR   # annealed to 0 at the end (SB3: constant)
+      minibatch_size: 256                 # SB3: 64
       num_epochs: 10
       gamma: 0.99
       gae_lambda: 0.95
@@ -55,9 +56,11 @@ data:
       clip_range_vf: 0          # off
       normalize_advantage: true
       ent_coef: 0
-      vf_coef: 0.5
-      max_grad_norm: 0.5
-      target_kl: 0              # off
+      # The value loss is ~99% of the gradient of the extractor the actor and critic share at SB3's
+      # 0.5; at 0.01 the actor's gradient shapes the features too.
+      vf_coef: 0.01
+      max_grad_norm: 5          # SB3: 0.5, below every minibatch's norm (3-9 at vf_coef 0.01)
+      target_kl: 0.015          # stop an update's epochs once approx_kl > 1.5 x this (SB3: off)
       adam_eps: 1e-5
       # Both cores in the update (the actors wait meanwhile in synchronous mode): each minibatch's
       # gradient in two halves added in a fixed order (docs/training.md section 5). Results depend
@@ -65,8 +68,11 @@ data:
       num_threads: 2
     }
 
-    # The imitation stage (when train.expert_checkpoint is set) on both cores too.
+    # The imitation stage (when train.expert_checkpoint is set): the value's squared error weighted
+    # 0.01 (at 1 it is 99.6% of the loss, and the action's error is what makes the student drive like
+    # the expert); on both cores too.
     imitation {
+      value_weight: 0.01
       num_threads: 2
     }
 

@@ -20,6 +20,7 @@ cat > "$T/tiny.pbtxt" <<'SW'
 base_preset: "paper_baseline"
 set: "train.num_envs=2"
 set: "train.steps_per_env=64"
+set: "ppo.minibatch_size=64"
 set: "train.checkpoint_every_updates=1"
 set: "sim.duration_s=8"
 parameter { field: "sim.paper_reward.weight_speed" values: "0.4" values: "0.1" }

@@ -242,7 +242,7 @@ TEST(ConfigOverridesTest, ValidatedLikeTheFileAndBlamed) {
   both.sets = {"train.num_envs=1", "train.steps_per_env=8"};
   absl::Status s = ApplyConfigOverrides(both, "preset paper_baseline", &small);
   EXPECT_EQ(s.message(),
-            "--set train.steps_per_env=8: ppo.minibatch_size (64) must be <= train.num_envs * "
+            "--set train.steps_per_env=8: ppo.minibatch_size (256) must be <= train.num_envs * "
             "train.steps_per_env (8)");
   // A source that is invalid by itself, and stays so, is named.
   proto::RunConfig broken = *base;

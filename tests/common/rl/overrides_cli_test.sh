@@ -16,7 +16,7 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 "$LEARNER" --help | grep -q -- "--seed N" || fail "avdrl-learner --help has no --seed"
 
 # avdrl-train from a file and from a preset: a short run, the overrides in config.pbtxt.
-short=(--set train.num_envs=2 --set train.steps_per_env=64 --set train.total_env_steps=256)
+short=(--set train.num_envs=2 --set train.steps_per_env=128 --set train.total_env_steps=256)
 "$TRAIN" --config "$SRC/deploy/configs/paper_baseline.pbtxt" --run-dir "$T/a" "${short[@]}" \
   --set ppo.learning_rate=1e-4 --set ppo.learning_rate_schedule=LR_LINEAR --set model.log_std_init=-1.5 \
   --set sim.paper_reward.weight_lateral=0.25 --seed 9 > "$T/a.log" 2>&1 || fail "avdrl-train: $(cat "$T/a.log")"
