@@ -157,8 +157,38 @@ absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::M
           absl::StrCat("train.expert_checkpoint: ", expert.status().message()));
     }
     start.expert = *expert;
+    if (!start.resumed && config.imitation().inherit_log_std()) {
+      if (absl::Status s = InheritLogStd(*start.expert, spec, &start.state.params); !s.ok()) {
+        return absl::InvalidArgumentError(absl::StrCat("imitation.inherit_log_std: ", s.message()));
+      }
+    }
   }
   return start;
+}
+
+absl::Status InheritLogStd(const proto::ModelWeights& expert, const proto::ModelSpec& spec,
+                           std::vector<float>* params) {
+  auto find = [](const proto::ModelSpec& s) -> const proto::TensorInfo* {
+    for (const proto::TensorInfo& t : s.tensors()) {
+      if (t.role() == proto::ROLE_LOG_STD) return &t;
+    }
+    return nullptr;
+  };
+  const proto::TensorInfo* from = find(expert.spec());
+  const proto::TensorInfo* to = find(spec);
+  if (from == nullptr || to == nullptr) return absl::InvalidArgumentError("a model without a log-std tensor");
+  const int64_t n = to->shape_size() == 1 ? to->shape(0) : -1;
+  if (from->shape_size() != 1 || from->shape(0) != n) {
+    return absl::InvalidArgumentError("the expert's log-std has another shape than the student's");
+  }
+  if (from->offset() < 0 || from->offset() + n > expert.parameters_size() || to->offset() < 0 ||
+      to->offset() + n > static_cast<int64_t>(params->size())) {
+    return absl::InvalidArgumentError("a log-std tensor lies outside its parameter vector");
+  }
+  for (int64_t k = 0; k < n; ++k) {
+    (*params)[to->offset() + k] = expert.parameters(static_cast<int>(from->offset() + k));
+  }
+  return absl::OkStatus();
 }
 
 absl::Status CommitRunStart(const proto::RunConfig& config, const std::string& run_dir,

@@ -53,11 +53,18 @@ struct RunStart {
 // numbered ones newest first: CheckpointStore::ReadNewestValid); NotFound without a checkpoint;
 // InvalidArgument when the config is not SameRun as the checkpoint's, the model spec or the number
 // of envs differ. Either way, an imitation phase without an expert in the checkpoint reads
-// train.expert_checkpoint (InvalidArgument naming it when unusable). `spec` is the one built from
-// config.model().
+// train.expert_checkpoint (InvalidArgument naming it when unusable); a fresh run with
+// imitation.inherit_log_std then takes the expert's log-std (InheritLogStd). `spec` is the one
+// built from config.model().
 absl::StatusOr<RunStart> StartRun(const proto::RunConfig& config, const proto::ModelSpec& spec,
                                   const std::string& run_dir, const CheckpointStore& store,
                                   bool resume);
+
+// Sets the log-std tensor of `params` (laid out by `spec`) to the expert's (imitation.inherit_log_std;
+// StartRun calls it for a fresh run with an imitation stage). InvalidArgument when either model has
+// no log-std tensor or their shapes differ.
+absl::Status InheritLogStd(const proto::ModelWeights& expert, const proto::ModelSpec& spec,
+                           std::vector<float>* params);
 
 // The run dir's first writes, after StartRun and whatever else must succeed before the run may
 // touch its dir (the learner binds its sockets first): a fresh run writes run_dir/config.pbtxt; a

@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "common/rl/checkpoint.h"
+#include "common/nn/model_spec.h"
 #include "common/rl/config.h"
 #include "common/util/csv.h"
 #include "common/util/proto_io.h"
@@ -277,6 +278,72 @@ TEST(TrainerTest, ImitationStageThenPpo) {
   const absl::Status s = Train(c, RunDir("noexpert"), false);
   EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(s.message().find("train.expert_checkpoint"), std::string::npos) << s;
+}
+
+// imitation.inherit_log_std: a fresh student starts with the expert's log-std (not
+// model.log_std_init), keeps it through imitation (which fits means and values only), and a resumed
+// run keeps its own.
+TEST(TrainerTest, AStudentInheritsTheExpertsLogStd) {
+  proto::RunConfig e = SmallConfig();
+  e.mutable_model()->set_log_std_init(-1.25);
+  const std::string expert_dir = RunDir("lsexpert");
+  ASSERT_TRUE(Train(e, expert_dir, false).ok());
+  const proto::Checkpoint expert = Latest(expert_dir);
+  auto log_std = [](const proto::ModelSpec& spec, const std::vector<float>& p) {
+    for (const proto::TensorInfo& t : spec.tensors()) {
+      if (t.role() == proto::ROLE_LOG_STD) return std::vector<float>(p.begin() + t.offset(), p.begin() + t.offset() + t.shape(0));
+    }
+    return std::vector<float>();
+  };
+  const std::vector<float> want =
+      log_std(expert.spec(), std::vector<float>(expert.parameters().begin(), expert.parameters().end()));
+  ASSERT_EQ(want.size(), 2u);
+  // The expert trained its log-std away from its initial -1.25 (else the test could not tell).
+  ASSERT_NE(want[0], -1.25f);
+  for (bool inherit : {false, true}) {
+    proto::RunConfig c = SmallConfig();
+    proto::ModelConfig* m = c.mutable_model();
+    m->set_architecture(proto::ARCH_EGO_ATTENTION);
+    m->set_attention_heads(2);
+    m->set_feature_size(16);
+    m->set_embedding_hidden_size(16);
+    m->set_log_std_init(-0.5);
+    c.mutable_train()->set_expert_checkpoint(expert_dir + "/checkpoints/latest.pb");
+    c.mutable_train()->set_imitation_env_steps(128);
+    c.mutable_train()->set_total_env_steps(64);
+    c.mutable_imitation()->set_inherit_log_std(inherit);
+    ASSERT_TRUE(ValidateRunConfig(c).ok()) << ValidateRunConfig(c);
+    absl::StatusOr<proto::ModelSpec> spec = nn::MakeModelSpec(c.model());
+    ASSERT_TRUE(spec.ok());
+    const std::string dir = RunDir(inherit ? "inherit" : "noinherit");
+    {
+      CheckpointStore store(dir + "/checkpoints", 1);
+      absl::StatusOr<RunStart> start = StartRun(c, *spec, dir, store, false);
+      ASSERT_TRUE(start.ok()) << start.status();
+      const std::vector<float> initial = {-0.5f, -0.5f};
+      EXPECT_EQ(log_std(*spec, start->state.params), inherit ? want : initial);
+    }
+    // Imitation leaves the log-std alone: metrics.csv's log_std_mean of every imitation update.
+    ASSERT_TRUE(Train(c, dir, false).ok());
+    absl::StatusOr<CsvTable> t = ReadNumericCsv(dir + "/metrics.csv", true);
+    ASSERT_TRUE(t.ok()) << t.status();
+    const int phase = t->Column("phase"), ls = t->Column("log_std_mean");
+    int imitation_rows = 0;
+    for (const auto& row : t->rows) {
+      if (row[phase] != static_cast<double>(proto::PHASE_IMITATION)) continue;
+      ++imitation_rows;
+      EXPECT_NEAR(row[ls], inherit ? (want[0] + want[1]) / 2.0 : -0.5, 1e-6);
+    }
+    EXPECT_EQ(imitation_rows, 2);
+  }
+  // A bad pairing is an error naming the option: an expert whose log-std tensor has another shape.
+  proto::ModelWeights bad;
+  *bad.mutable_spec() = expert.spec();
+  for (proto::TensorInfo& t : *bad.mutable_spec()->mutable_tensors()) {
+    if (t.role() == proto::ROLE_LOG_STD) t.set_shape(0, 3);
+  }
+  std::vector<float> params(expert.spec().parameter_count(), 0.0f);
+  EXPECT_EQ(InheritLogStd(bad, expert.spec(), &params).code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST(TrainerTest, StopFlagCheckpointsAndReturns) {

@@ -140,7 +140,9 @@ TEST(ChunkCodecTest, PlaceIsTheInverseOfPackAtAnyOffset) {
         }
         for (int k = 0; k < rl::kActionDim; ++k) {
           EXPECT_EQ(whole.actions[w * 2 + k], inside ? part.actions[p * 2 + k] : kUntouched);
-          if (labels) EXPECT_EQ(whole.expert_means[w * 2 + k], inside ? part.expert_means[p * 2 + k] : kUntouched);
+          if (labels) {
+            EXPECT_EQ(whole.expert_means[w * 2 + k], inside ? part.expert_means[p * 2 + k] : kUntouched);
+          }
         }
         EXPECT_EQ(whole.log_probs[w], inside ? part.log_probs[p] : kUntouched);
         EXPECT_EQ(whole.values[w], inside ? part.values[p] : kUntouched);
@@ -148,7 +150,9 @@ TEST(ChunkCodecTest, PlaceIsTheInverseOfPackAtAnyOffset) {
         EXPECT_EQ(whole.final_values[w], inside ? part.final_values[p] : kUntouched);
         EXPECT_EQ(whole.terminated[w], inside ? part.terminated[p] : 7);
         EXPECT_EQ(whole.truncated[w], inside ? part.truncated[p] : 7);
-        if (labels) EXPECT_EQ(whole.expert_values[w], inside ? part.expert_values[p] : kUntouched);
+        if (labels) {
+          EXPECT_EQ(whole.expert_values[w], inside ? part.expert_values[p] : kUntouched);
+        }
       }
     }
   }
