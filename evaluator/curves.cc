@@ -75,9 +75,11 @@ absl::Status LoadRun(const std::string& dir, Run* run, std::string* config_key) 
     return absl::InvalidArgumentError(absl::StrCat("run '", dir, "': ", s.message()));
   }
   run->seed = config.train().seed();
-  // Seeds of one config: the same config once the seed, the run's length and checkpointing, and
-  // the service sections (which do not change what is trained) are left out.
+  // Seeds of one config: the same config once the seed, the expert (each seed of an attention
+  // model imitates the baseline of its own seed), the run's length and checkpointing, and the
+  // service sections (which do not change what is trained) are left out.
   config.mutable_train()->clear_seed();
+  config.mutable_train()->clear_expert_checkpoint();
   config.mutable_train()->clear_total_env_steps();
   config.mutable_train()->clear_checkpoint_every_updates();
   config.mutable_train()->clear_keep_checkpoints();

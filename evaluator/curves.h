@@ -1,7 +1,8 @@
 // Learning curves across runs (`avdrl-evaluator curves RUN_DIR... --out DIR`): the metrics.csv
 // columns that matter against policy steps, one line per run, and the mean with a band (+- one
 // standard deviation across seeds) for runs that are seeds of one config (their config.pbtxt equal
-// once train.seed and the service sections are left out). Writes DIR/index.html, DIR/figures/
+// once train.seed, train.expert_checkpoint (each seed's own expert) and the service sections are
+// left out). Writes DIR/index.html, DIR/figures/
 // (per column: NAME.csv, NAME.gp, NAME.svg, NAME.png) and DIR/runs.csv.
 #ifndef AVDRL_EVALUATOR_CURVES_H_
 #define AVDRL_EVALUATOR_CURVES_H_

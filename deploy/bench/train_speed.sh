@@ -8,7 +8,7 @@
 # through the service.
 #
 #   deploy/bench/train_speed.sh [--steps 131072] [--preset paper] [--repeats 1] [--full]
-#                               [--expert docs/reproduction/checkpoints/baseline.pb] [--bin build/bin]
+#                               [--expert docs/reproduction/checkpoints/baseline-s0.pb] [--bin build/bin]
 #
 # With --repeats N every row is run N times and the median is printed. Run it on an idle machine:
 # the figures are wall-clock rates.
@@ -19,7 +19,7 @@ steps=131072
 preset=paper
 repeats=1
 full=0
-expert="$here/docs/reproduction/checkpoints/baseline.pb"
+expert="$here/docs/reproduction/checkpoints/baseline-s0.pb"
 
 usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "train_speed.sh: $*" >&2; exit 2; }

@@ -70,11 +70,10 @@ data:
 
     # The imitation stage (when train.expert_checkpoint is set): the value's squared error weighted
     # 0.01 (at 1 it is 99.6% of the loss, and the action's error is what makes the student drive like
-    # the expert); the student starts with the expert's log-std, so that PPO continues from the
-    # expert's exploration noise instead of model.log_std_init's; on both cores too.
+    # the expert); on both cores too. (imitation.inherit_log_std, tried on the 12-model check-in, was
+    # not better: docs/tuning.md section 5.)
     imitation {
       value_weight: 0.01
-      inherit_log_std: true
       num_threads: 2
     }
 

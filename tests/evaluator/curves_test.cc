@@ -30,11 +30,15 @@ class CurvesTest : public ::testing::Test {
 
   // A run folder: config.pbtxt (seed and gamma) and a metrics.csv whose return at step k is
   // `offset + k`, PPO steps 2048 k.
-  std::string MakeRun(const std::string& name, int seed, double gamma, double offset, int rows) {
+  // With `expert`, the run imitated that checkpoint first (each seed its own expert).
+  std::string MakeRun(const std::string& name, int seed, double gamma, double offset, int rows,
+                      const std::string& expert = "") {
     const fs::path d = root_ / name;
     fs::create_directories(d);
     std::ofstream(d / "config.pbtxt") << "ppo { gamma: " << gamma << " }\ntrain { seed: " << seed
-                                      << " total_env_steps: " << 2048 * rows << " }\n";
+                                      << " total_env_steps: " << 2048 * rows
+                                      << (expert.empty() ? "" : " expert_checkpoint: \"" + expert + "\"")
+                                      << " }\n";
     std::ofstream m(d / "metrics.csv");
     m << "policy_version,phase,env_steps,imitation_env_steps,ep_return_mean100,crash_rate100\n";
     for (int k = 1; k <= rows; ++k) m << k << ",2," << 2048 * k << ",0," << offset + k << ",nan\n";
@@ -72,7 +76,8 @@ TEST_F(CurvesTest, SeedsOfOneConfigFormAGroupAndNamesTellRunsApart) {
 }
 
 TEST_F(CurvesTest, WritesTheReportTheRunsAndOneFigurePerColumn) {
-  const std::string a0 = MakeRun("a0", 0, 0.99, 0, 5), a1 = MakeRun("a1", 1, 0.99, 10, 5);
+  // a0 and a1 imitated different experts (their seeds' own): still seeds of one config.
+  const std::string a0 = MakeRun("a0", 0, 0.99, 0, 5, "b-s0.pb"), a1 = MakeRun("a1", 1, 0.99, 10, 5, "b-s1.pb");
   const std::string b0 = MakeRun("b0", 0, 0.995, 100, 4);
   CurvesOptions o;
   o.run_dirs = {a0, b0, a1};

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# avdrl-model export --format onnx on the four checked-in models of docs/reproduction (baseline,
-# 1-, 2- and 4-head attention): the ONNX checker (python3-onnx, full check with shape inference)
+# avdrl-model export --format onnx on the seed-0 checkpoints of the four models in
+# docs/reproduction/checkpoints (baseline, 1-, 2- and 4-head attention): the ONNX checker (python3-onnx, full check with shape inference)
 # accepts each, and ONNX Runtime (onnxruntime-node, installed by scripts/test.sh) gives the outputs
 # of `avdrl-model forward` on simulator observations within float32 rounding (2e-5 of 1 + |value|).
 # Exit 77 (skipped) without node, the runtime package or python3's onnx.
@@ -15,7 +15,7 @@ command -v node > /dev/null || skip "no node"
 [ -d "$NPM/node_modules/onnxruntime-node" ] || skip "no onnxruntime-node in $NPM (scripts/test.sh installs it)"
 rm -rf "$W" && mkdir -p "$W"
 for m in baseline attention1 attention2 attention4; do
-  ckpt="$SRC/docs/reproduction/checkpoints/$m.pb"
+  ckpt="$SRC/docs/reproduction/checkpoints/$m-s0.pb"
   "$MODEL" export "$ckpt" --format onnx --out "$W/$m.onnx" 2> "$W/$m.export.log" || fail "export $m: $(cat "$W/$m.export.log")"
   "$PY" -c "import onnx, sys; onnx.checker.check_model(onnx.load(sys.argv[1]), full_check=True)" "$W/$m.onnx" \
     || fail "the ONNX checker refuses $m"

@@ -25,10 +25,10 @@ rc=$?
 set -e
 [ "$rc" -eq 1 ] || fail "bad config: exit $rc"
 echo "$msg" | grep -q "no_such_field" || fail "bad config: $msg"
-ckpt="$SRC/docs/reproduction/checkpoints/baseline.pb"
+ckpt="$SRC/docs/reproduction/checkpoints/baseline-s0.pb"
 "$SIM" rollout --checkpoint "$ckpt" --seed 1000 --episodes 2 > "$T/ckpt.txt" 2> "$T/ckpt.err" \
   || fail "rollout --checkpoint: $(cat "$T/ckpt.err")"
-grep -q "driving .*baseline.pb" "$T/ckpt.err" || fail "rollout --checkpoint names no policy: $(cat "$T/ckpt.err")"
+grep -q "driving .*baseline-s0.pb" "$T/ckpt.err" || fail "rollout --checkpoint names no policy: $(cat "$T/ckpt.err")"
 "$EVAL" run --checkpoint "$ckpt" --episodes 1 --seed 1000 --out "$T/eval" --no-trace --no-explain --quiet \
   > /dev/null 2>&1 || fail "evaluator run"
 want=$(awk -F, 'NR == 2 { printf "%.3f %d %.1f", $10, $3, $7 }' "$T/eval/episodes.csv")
