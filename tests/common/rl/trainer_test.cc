@@ -236,20 +236,27 @@ TEST(TrainerTest, ARunDirIsLockedByItsWriter) {
   EXPECT_TRUE(RunDirLock::Acquire(dir).ok());  // released when the trainer returned
 }
 
+// The small run's config for a 2-head attention student of `expert_dir`'s latest checkpoint:
+// 128 imitation steps, then `ppo_steps` of PPO.
+proto::RunConfig AttentionStudent(const std::string& expert_dir, int ppo_steps) {
+  proto::RunConfig c = SmallConfig();
+  proto::ModelConfig* m = c.mutable_model();
+  m->set_architecture(proto::ARCH_EGO_ATTENTION);
+  m->set_attention_heads(2);
+  m->set_feature_size(16);
+  m->set_embedding_hidden_size(16);
+  c.mutable_train()->set_expert_checkpoint(expert_dir + "/checkpoints/latest.pb");
+  c.mutable_train()->set_imitation_env_steps(128);
+  c.mutable_train()->set_total_env_steps(ppo_steps);
+  return c;
+}
+
 TEST(TrainerTest, ImitationStageThenPpo) {
   // An expert: the small baseline of a first run.
   const std::string expert_dir = RunDir("expert");
   ASSERT_TRUE(Train(SmallConfig(), expert_dir, false).ok());
   for (bool dagger : {false, true}) {
-    proto::RunConfig c = SmallConfig();
-    proto::ModelConfig* m = c.mutable_model();
-    m->set_architecture(proto::ARCH_EGO_ATTENTION);
-    m->set_attention_heads(2);
-    m->set_feature_size(16);
-    m->set_embedding_hidden_size(16);
-    c.mutable_train()->set_expert_checkpoint(expert_dir + "/checkpoints/latest.pb");
-    c.mutable_train()->set_imitation_env_steps(128);
-    c.mutable_train()->set_total_env_steps(128);
+    proto::RunConfig c = AttentionStudent(expert_dir, 128);
     c.mutable_train()->set_dagger(dagger);
     ASSERT_TRUE(ValidateRunConfig(c).ok()) << ValidateRunConfig(c);
     const std::string dir = RunDir(dagger ? "dagger" : "student");
@@ -301,16 +308,8 @@ TEST(TrainerTest, AStudentInheritsTheExpertsLogStd) {
   // The expert trained its log-std away from its initial -1.25 (else the test could not tell).
   ASSERT_NE(want[0], -1.25f);
   for (bool inherit : {false, true}) {
-    proto::RunConfig c = SmallConfig();
-    proto::ModelConfig* m = c.mutable_model();
-    m->set_architecture(proto::ARCH_EGO_ATTENTION);
-    m->set_attention_heads(2);
-    m->set_feature_size(16);
-    m->set_embedding_hidden_size(16);
-    m->set_log_std_init(-0.5);
-    c.mutable_train()->set_expert_checkpoint(expert_dir + "/checkpoints/latest.pb");
-    c.mutable_train()->set_imitation_env_steps(128);
-    c.mutable_train()->set_total_env_steps(64);
+    proto::RunConfig c = AttentionStudent(expert_dir, 64);
+    c.mutable_model()->set_log_std_init(-0.5);
     c.mutable_imitation()->set_inherit_log_std(inherit);
     ASSERT_TRUE(ValidateRunConfig(c).ok()) << ValidateRunConfig(c);
     absl::StatusOr<proto::ModelSpec> spec = nn::MakeModelSpec(c.model());
