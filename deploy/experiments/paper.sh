@@ -17,6 +17,9 @@
 #
 #   deploy/experiments/paper.sh [--out runs/paper] [--steps 3000000] [--imitation-steps 200000]
 #                               [--seeds 3] [--episodes 100] [--actors 2] [--report DIR] [--sb3]
+#                               [--no-dagger]
+# --no-dagger: the attention models imitate with the expert driving (the first check-in's way)
+# instead of DAgger.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 bin="$here/build/bin"
@@ -29,6 +32,7 @@ actors=2
 eval_seed=1000
 report=""
 suffix=""
+dagger=true
 
 while (($#)); do
   case "$1" in
@@ -40,7 +44,8 @@ while (($#)); do
     --actors) actors=$2; shift 2 ;;
     --report) report=$2; shift 2 ;;
     --sb3) suffix="_sb3"; shift ;;
-    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --no-dagger) dagger=false; shift ;;
+    -h|--help) sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "paper.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -64,9 +69,12 @@ overrides() {
   local seed=$1 heads=${2:-} expert=${3:-}
   local o=(--seed "$seed" --set "train.total_env_steps=$steps")
   if [ -n "$heads" ]; then
-    # The two-stage training: imitation of the seed's trained baseline, then PPO.
+    # The two-stage training: imitation of the seed's trained baseline, then PPO. With the tuned
+    # presets the imitation is DAgger (the student acts, the expert labels: docs/tuning.md
+    # section 5); --sb3 keeps the first reproduction's expert-driven imitation.
     o+=(--set "model.attention_heads=$heads" --set "train.expert_checkpoint=$expert"
         --set "train.imitation_env_steps=$imitation_steps")
+    [ -n "$suffix" ] || o+=(--set "train.dagger=$dagger")
   fi
   printf '%s\n' "${o[@]}"
 }
