@@ -20,6 +20,9 @@ absl::Status Bad(absl::string_view field, double value, absl::string_view rule) 
     if (!(cond)) return Bad(field, value, rule); \
   } while (0)
 
+constexpr double kMaxFrequencyHz = 1000;
+constexpr double kMaxDurationS = 86400;
+
 }  // namespace
 
 absl::StatusOr<SimParams> SimParams::FromProto(const proto::SimConfig& c) {
@@ -35,13 +38,16 @@ absl::StatusOr<SimParams> SimParams::FromProto(const proto::SimConfig& c) {
   AVDRL_REQUIRE(c.ego_spacing() > 0, "ego_spacing", c.ego_spacing(), "must be > 0");
   AVDRL_REQUIRE(c.initial_lane_id() >= -1 && c.initial_lane_id() < c.lanes_count(),
                 "initial_lane_id", c.initial_lane_id(), "must be -1 (random) or a lane index");
-  AVDRL_REQUIRE(c.simulation_frequency_hz() > 0, "simulation_frequency_hz",
-                c.simulation_frequency_hz(), "must be > 0");
+  // Upper bounds keep the frames per policy step (an int) and the steps per episode finite.
+  AVDRL_REQUIRE(c.simulation_frequency_hz() > 0 && c.simulation_frequency_hz() <= kMaxFrequencyHz,
+                "simulation_frequency_hz", c.simulation_frequency_hz(), "must be in (0, 1000]");
   AVDRL_REQUIRE(c.policy_frequency_hz() > 0 &&
-                    c.policy_frequency_hz() <= c.simulation_frequency_hz(),
+                    c.policy_frequency_hz() <= c.simulation_frequency_hz() &&
+                    c.simulation_frequency_hz() / c.policy_frequency_hz() <= kMaxFrequencyHz,
                 "policy_frequency_hz", c.policy_frequency_hz(),
-                "must be > 0 and at most simulation_frequency_hz");
-  AVDRL_REQUIRE(c.duration_s() > 0, "duration_s", c.duration_s(), "must be > 0");
+                "must be > 0, at most simulation_frequency_hz and at least 1/1000 of it");
+  AVDRL_REQUIRE(c.duration_s() > 0 && c.duration_s() <= kMaxDurationS, "duration_s",
+                c.duration_s(), "must be in (0, 86400]");
   AVDRL_REQUIRE(c.vehicle_length_m() > 0, "vehicle_length_m", c.vehicle_length_m(), "must be > 0");
   AVDRL_REQUIRE(c.vehicle_width_m() > 0, "vehicle_width_m", c.vehicle_width_m(), "must be > 0");
   AVDRL_REQUIRE(c.max_speed_mps() > c.min_speed_mps(), "max_speed_mps", c.max_speed_mps(),

@@ -67,6 +67,11 @@ TEST(SimParams, RejectsOutOfRangeValuesNamingTheField) {
       {[](proto::SimConfig* c) { c->set_vehicles_count(-1); }, "vehicles_count"},
       {[](proto::SimConfig* c) { c->set_policy_frequency_hz(30); }, "policy_frequency_hz"},
       {[](proto::SimConfig* c) { c->set_simulation_frequency_hz(0); }, "simulation_frequency_hz"},
+      // Found by fuzz_config_text: the frames per policy step overflowed an int.
+      {[](proto::SimConfig* c) { c->set_simulation_frequency_hz(1.5e69); }, "simulation_frequency_hz"},
+      {[](proto::SimConfig* c) { c->set_simulation_frequency_hz(INFINITY); }, "simulation_frequency_hz"},
+      {[](proto::SimConfig* c) { c->set_policy_frequency_hz(1e-300); }, "policy_frequency_hz"},
+      {[](proto::SimConfig* c) { c->set_duration_s(1e300); }, "duration_s"},
       {[](proto::SimConfig* c) { c->set_duration_s(NAN); }, "duration_s"},
       {[](proto::SimConfig* c) { c->set_initial_lane_id(4); }, "initial_lane_id"},
       {[](proto::SimConfig* c) { c->set_idm_delta_min(5); }, "idm_delta_min"},
