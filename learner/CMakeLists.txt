@@ -3,6 +3,7 @@
 avdrl_add_library(avdrl_learner
   SOURCES
     actor_registry.cc
+    batch_assembler.cc
     learner.cc
     learner_server.cc
     status_client.cc

@@ -2,9 +2,12 @@
 
 #include <unistd.h>
 
+#include <optional>
+
 #include "absl/strings/str_cat.h"
 #include "common/service/chunk.h"
 #include "common/service/endpoint.h"
+#include "learner/batch_assembler.h"
 #include "spdlog/spdlog.h"
 
 namespace avdrl::learner {
@@ -316,24 +319,22 @@ void LearnerServer::HandleChunk(zmq::message_t& body) {
     return count(Reject::kShape, absl::StrCat(c.num_steps(), " steps, the run uses ",
                                               options_.chunk_steps));
   }
-  if (c.phase() != state_->weights.phase()) {
-    return count(Reject::kStale, "from another training phase");
-  }
   // The imitation update reads the expert's labels of every step: a chunk without them (which
   // ValidateChunk lets through, labels being optional in the PPO phase) would be read out of
   // bounds.
-  if (c.phase() == proto::PHASE_IMITATION && c.expert_means_size() == 0) {
+  if (c.phase() == proto::PHASE_IMITATION && c.phase() == state_->weights.phase() &&
+      c.expert_means_size() == 0) {
     return count(Reject::kShape, "an imitation-phase chunk without the expert's labels");
   }
-  if (state_->sync) {
-    if (c.policy_version() != current || c.batch_id() != state_->weights.batch_id() ||
-        !state_->active.count(c.actor_id())) {
-      return count(Reject::kStale, absl::StrCat("version ", c.policy_version(), " batch ",
-                                                c.batch_id(), " is not the batch being collected"));
-    }
-  } else if (current - c.policy_version() > state_->max_policy_lag) {
-    return count(Reject::kStale, absl::StrCat("lag ", current - c.policy_version(), " > max ",
-                                              state_->max_policy_lag));
+  CollectionState now;
+  now.version = current;
+  now.phase = state_->weights.phase();
+  now.sync = state_->sync;
+  now.batch_id = state_->weights.batch_id();
+  now.actor_in_batch = state_->active.count(c.actor_id()) > 0;
+  now.max_policy_lag = state_->max_policy_lag;
+  if (std::optional<std::string> why = ChunkStaleness(c, now); why.has_value()) {
+    return count(Reject::kStale, *why);
   }
   state_->events.push_back(std::move(ev));
   state_->events_cv.notify_all();

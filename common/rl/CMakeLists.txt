@@ -28,6 +28,7 @@ avdrl_add_library(avdrl_rl
     rollout.cc
     run_start.cc
     trainer.cc
+    training_core.cc
   PUBLIC_DEPS
     avdrl_nn
     avdrl_sim

@@ -1,6 +1,6 @@
-// The one-process trainer behind avdrl-train: a thin loop over the reusable pieces (SimVectorEnv,
-// RolloutCollector, ImitationUpdater, PpoUpdater, CheckpointStore), which the distributed learner
-// composes the same way.
+// The one-process trainer behind avdrl-train: env copies (ParallelCollector) feeding the training
+// core (common/rl/training_core.h), which the distributed learner drives the same way from its
+// actors' chunks.
 //
 //   [imitation stage, if configured]  collect T x E steps with the expert acting (the student
 //       under DAgger), labelled by the expert; ImitationUpdater; until imitation_env_steps.
@@ -19,29 +19,12 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "common/rl/training_core.h"
 #include "common/sim/vec_env.h"
 #include "proto/run.pb.h"
 #include "spdlog/logger.h"
 
 namespace avdrl::rl {
-
-// Summaries of the last `capacity` finished episodes (SB3's ep_info_buffer of 100).
-class EpisodeWindow {
- public:
-  explicit EpisodeWindow(size_t capacity = 100) : capacity_(capacity) {}
-  void Add(const sim::EpisodeStats& stats);
-  size_t size() const { return episodes_.size(); }
-  double MeanReturn() const;      // NaN when empty
-  double MeanLength() const;
-  double CrashRate() const;
-  double OffroadRate() const;
-  double MeanSpeedMps() const;
-  double MeanDistanceM() const;
-
- private:
-  size_t capacity_;
-  std::deque<sim::EpisodeStats> episodes_;
-};
 
 struct TrainerOptions {
   std::string run_dir;
@@ -63,9 +46,6 @@ struct TrainerOptions {
 // FailedPrecondition when run_dir already holds a run and resume is off, file errors as returned.
 absl::Status RunTraining(const proto::RunConfig& config, const TrainerOptions& options,
                          const std::shared_ptr<spdlog::logger>& log);
-
-// The metrics.csv header (one row per update; values of the other phase are NaN).
-const std::vector<std::string>& MetricsColumns();
 
 }  // namespace avdrl::rl
 
