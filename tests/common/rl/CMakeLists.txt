@@ -10,6 +10,7 @@ avdrl_add_test(avdrl_rl_test
     obs_normalizer_test.cc
     ppo_test.cc
     trainer_test.cc
+    training_core_test.cc
   DEPS avdrl_rl
 )
 
