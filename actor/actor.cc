@@ -26,8 +26,6 @@ constexpr std::chrono::milliseconds kFirstBackoff{100};
 constexpr std::chrono::milliseconds kIdlePoll{50};
 // How long one attempt to send a chunk waits before the actor heartbeats and tries again.
 constexpr std::chrono::milliseconds kSendPoll{100};
-// Never wait longer than this for a weights broadcast the learner announced.
-constexpr std::chrono::milliseconds kLinger{200};
 
 std::chrono::milliseconds Ms(double seconds) {
   return std::chrono::milliseconds(static_cast<int64_t>(seconds * 1000));
@@ -46,17 +44,13 @@ bool Newer(const proto::PolicyWeights& a, const proto::PolicyWeights& b) {
 
 }  // namespace
 
-Actor::Actor(zmq::context_t* context, ActorOptions options)
-    : context_(context), options_(std::move(options)) {
+Actor::Actor(std::unique_ptr<service::ActorTransport> transport, ActorOptions options)
+    : transport_(std::move(transport)), options_(std::move(options)) {
   if (options_.hostname.empty()) options_.hostname = Hostname();
   options_.threads = std::max(1, options_.threads);
 }
 
-Actor::~Actor() {
-  for (auto* s : {&push_, &sub_}) {
-    if (*s) (*s)->close();
-  }
-}
+Actor::~Actor() = default;
 
 std::chrono::milliseconds Actor::RequestTimeout() const {
   return Ms(config_.actor().request_timeout_s());
@@ -116,30 +110,9 @@ absl::Status Actor::Configure(const proto::Welcome& welcome, int requested_envs)
     noise_.clear();
     for (int e = 0; e < num_envs_; ++e) noise_.emplace_back(rl::ActionNoiseSeed(seed, env_begin_ + e));
   }
-  // Sockets toward the learner's other ports (same host as the control socket).
-  if (!push_ || welcome.trajectory_port() != static_cast<uint32_t>(trajectory_port_)) {
-    if (push_) push_->close();
-    trajectory_port_ = static_cast<int>(welcome.trajectory_port());
-    push_ = std::make_unique<zmq::socket_t>(*context_, zmq::socket_type::push);
-    service::SetLinger(*push_, kLinger);
-    push_->set(zmq::sockopt::sndhwm, config_.actor().send_hwm());
-    // A small kernel buffer too, so that back-pressure reaches the actor within a few chunks.
-    push_->set(zmq::sockopt::sndbuf, config_.actor().send_buffer_kb() * 1024);
-    push_->set(zmq::sockopt::immediate, 1);
-    if (options_.socket_setup) options_.socket_setup(*push_);
-    push_->connect(service::Endpoint{learner_host_, trajectory_port_}.ToString());
-  }
-  if (!sub_ || welcome.weights_port() != static_cast<uint32_t>(weights_port_)) {
-    if (sub_) sub_->close();
-    weights_port_ = static_cast<int>(welcome.weights_port());
-    sub_ = std::make_unique<zmq::socket_t>(*context_, zmq::socket_type::sub);
-    service::SetLinger(*sub_, 0ms);
-    sub_->set(zmq::sockopt::conflate, 1);  // only the newest weights matter
-    if (options_.socket_setup) options_.socket_setup(*sub_);
-    sub_->set(zmq::sockopt::subscribe, "");
-    sub_->connect(service::Endpoint{learner_host_, weights_port_}.ToString());
-  }
-  return absl::OkStatus();
+  // The data channels toward the learner's other ports.
+  return transport_->OpenData(static_cast<int>(welcome.trajectory_port()),
+                              static_cast<int>(welcome.weights_port()), config_.actor());
 }
 
 absl::Status Actor::ApplyWeights(const proto::PolicyWeights& w, bool force) {
@@ -171,19 +144,13 @@ absl::Status Actor::ApplyWeights(const proto::PolicyWeights& w, bool force) {
 absl::Status Actor::FetchWeights() {
   proto::Envelope req;
   req.mutable_get_weights();
-  absl::StatusOr<proto::Envelope> rep = control_->Request(std::move(req), RequestTimeout());
+  absl::StatusOr<proto::Envelope> rep = transport_->Request(std::move(req), RequestTimeout());
   if (!rep.ok()) return rep.status();
   if (!rep->has_weights()) return absl::UnavailableError("GetWeights: the reply carries no weights");
   return ApplyWeights(rep->weights(), /*force=*/true);
 }
 
 absl::Status Actor::Register(const std::atomic<bool>* stop) {
-  absl::StatusOr<service::Endpoint> ep = service::ParseEndpoint(options_.learner);
-  if (!ep.ok()) return ep.status();
-  learner_host_ = ep->host;
-  if (!control_) {
-    control_ = std::make_unique<service::ControlClient>(context_, options_.learner, options_.socket_setup);
-  }
   const auto started = Clock::now();
   auto backoff = kFirstBackoff;
   const auto backoff_max = std::max(kFirstBackoff, Ms(config_.actor().reconnect_max_s()));
@@ -200,7 +167,7 @@ absl::Status Actor::Register(const std::atomic<bool>* stop) {
       h->set_previous_env_begin(env_begin_);
       h->set_current_version(weights_.version());
     }
-    absl::StatusOr<proto::Envelope> rep = control_->Request(std::move(hello), RequestTimeout());
+    absl::StatusOr<proto::Envelope> rep = transport_->Request(std::move(hello), RequestTimeout());
     if (rep.ok() && rep->has_welcome()) {
       if (absl::Status s = Configure(rep->welcome(), requested_envs); !s.ok()) return s;
       if (absl::Status s = FetchWeights(); s.ok()) {
@@ -236,13 +203,13 @@ absl::Status Actor::Register(const std::atomic<bool>* stop) {
   return absl::CancelledError("stopped");
 }
 
-void Actor::DrainBroadcasts() {
-  if (!sub_) return;
+void Actor::DrainBroadcasts(std::chrono::milliseconds wait) {
   while (true) {
-    zmq::message_t msg;
-    if (!service::TryRecv(*sub_, &msg)) return;
+    std::optional<std::string> msg = transport_->NextBroadcast(wait);
+    if (!msg.has_value()) return;
+    wait = std::chrono::milliseconds(0);  // waits for the first only
     proto::PolicyWeights w;
-    if (!w.ParseFromArray(msg.data(), static_cast<int>(msg.size()))) {
+    if (!w.ParseFromString(*msg)) {
       spdlog::warn("actor {}: ignored a weights broadcast that does not parse", actor_id_);
       continue;
     }
@@ -264,7 +231,7 @@ void Actor::MaybeHeartbeat(bool* lost) {
   hb->set_current_version(weights_.version());
   hb->set_env_steps(env_steps_);
   hb->set_steps_per_s(steps_per_s_);
-  absl::StatusOr<proto::Envelope> rep = control_->Request(std::move(req), RequestTimeout());
+  absl::StatusOr<proto::Envelope> rep = transport_->Request(std::move(req), RequestTimeout());
   if (rep.ok() && rep->has_heartbeat()) {
     missed_heartbeats_ = 0;
     if (rep->heartbeat().current_version() > weights_.version() ||
@@ -333,11 +300,9 @@ void Actor::Produce(proto::TrajectoryChunk* chunk) {
 }
 
 bool Actor::Send(const proto::TrajectoryChunk& chunk) {
-  zmq::message_t msg = service::ToMessage(chunk);
+  const std::string bytes = chunk.SerializeAsString();
   while (true) {
-    zmq::pollitem_t item{static_cast<void*>(*push_), 0, ZMQ_POLLOUT, 0};
-    service::Poll(&item, 1, kSendPoll);
-    if ((item.revents & ZMQ_POLLOUT) && service::TrySend(*push_, msg)) return true;
+    if (transport_->SendChunk(bytes, kSendPoll)) return true;
     if (stop_ != nullptr && stop_->load()) return false;
     // Blocked: the learner is busy (back-pressure) or away. Stay alive in its eyes meanwhile.
     bool lost = false;
@@ -358,7 +323,7 @@ absl::Status Actor::Run(const std::atomic<bool>* stop) {
       if (!s.ok()) return s;
       registered = true;
     }
-    DrainBroadcasts();
+    DrainBroadcasts(std::chrono::milliseconds(0));
     bool lost = false;
     MaybeHeartbeat(&lost);
     if (lost) {
@@ -370,8 +335,7 @@ absl::Status Actor::Run(const std::atomic<bool>* stop) {
       return absl::OkStatus();
     }
     if (!ShouldProduce()) {
-      zmq::pollitem_t item{static_cast<void*>(*sub_), 0, ZMQ_POLLIN, 0};
-      service::Poll(&item, 1, kIdlePoll);
+      DrainBroadcasts(kIdlePoll);
       continue;
     }
     Produce(&chunk);

@@ -26,30 +26,28 @@
 #include "common/rl/collector.h"
 #include "common/rl/parallel_collector.h"
 #include "common/rl/rollout.h"
-#include "common/service/control_client.h"
+#include "common/service/transport.h"
 #include "common/sim/params.h"
 #include "common/sim/vec_env.h"
 #include "common/util/rng.h"
 #include "proto/run.pb.h"
 #include "proto/wire.pb.h"
-#include "zmq.hpp"
 
 namespace avdrl::actor {
 
 struct ActorOptions {
-  std::string learner;   // tcp://HOST:PORT of the learner's control socket
+  std::string learner;   // the learner's control address, for the log lines
   int num_envs = 8;      // env copies to ask for (0: whatever is free)
   int threads = 1;
   std::string hostname;  // reported in Hello (default: gethostname)
-  // Sets security options (CURVE client keys) on every socket before it connects.
-  std::function<void(zmq::socket_t&)> socket_setup;
   // Give up registering after this long without a learner (0: never; tests use a bound).
   std::chrono::milliseconds give_up_after{0};
 };
 
 class Actor {
  public:
-  Actor(zmq::context_t* context, ActorOptions options);
+  // `transport` reaches the learner (service::NewZmqActorTransport; a fake in tests).
+  Actor(std::unique_ptr<service::ActorTransport> transport, ActorOptions options);
   ~Actor();
 
   // Runs until *stop, until the learner says training is done (OK), or until a fatal error (a
@@ -70,7 +68,8 @@ class Actor {
   absl::Status Configure(const proto::Welcome& welcome, int requested_envs);
   absl::Status ApplyWeights(const proto::PolicyWeights& w, bool force);
   absl::Status FetchWeights();
-  void DrainBroadcasts();
+  // Applies the weights broadcasts that arrived, waiting at most `wait` for the first.
+  void DrainBroadcasts(std::chrono::milliseconds wait);
   // Heartbeat when due. Sets *lost when the learner stopped answering or forgot this actor.
   void MaybeHeartbeat(bool* lost);
   bool ShouldProduce() const;
@@ -79,12 +78,8 @@ class Actor {
   bool Send(const proto::TrajectoryChunk& chunk);
   std::chrono::milliseconds RequestTimeout() const;
 
-  zmq::context_t* context_;
+  std::unique_ptr<service::ActorTransport> transport_;
   ActorOptions options_;
-  std::unique_ptr<service::ControlClient> control_;
-  std::unique_ptr<zmq::socket_t> push_, sub_;
-  std::string learner_host_;
-  int trajectory_port_ = 0, weights_port_ = 0;
 
   // From the Welcome.
   uint32_t actor_id_ = 0;

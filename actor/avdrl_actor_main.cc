@@ -65,12 +65,13 @@ int main(int argc, char** argv) {
   absl::StatusOr<avdrl::service::Endpoint> learner = avdrl::service::ParseConnectEndpoint(options.learner);
   if (!learner.ok()) return Fail(absl::StrCat("--learner: ", learner.status().message()));
   options.learner = learner->ToString();
+  avdrl::service::SocketSetup socket_setup;
   if (!curve_key.empty()) {
     absl::StatusOr<avdrl::service::CurveKeyPair> keys = avdrl::service::ReadKeyPairFile(curve_key);
     if (!keys.ok()) return Fail(std::string(keys.status().message()));
     absl::StatusOr<std::string> server = avdrl::service::ReadPublicKeyFile(curve_server_key);
     if (!server.ok()) return Fail(std::string(server.status().message()));
-    options.socket_setup = avdrl::service::CurveClientSetup(*keys, *server);
+    socket_setup = avdrl::service::CurveClientSetup(*keys, *server);
     spdlog::info("actor: CURVE on (public key {})", keys->public_key);
   } else if (!learner->IsLoopback()) {
     spdlog::warn("actor: no CURVE keys: traffic to {} is not encrypted", options.learner);
@@ -79,8 +80,10 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   std::signal(SIGUSR1, SIG_IGN);  // Slurm's --signal=USR1 without B: reaches every step
-  zmq::context_t context;
-  avdrl::actor::Actor actor(&context, options);
+  absl::StatusOr<std::unique_ptr<avdrl::service::ActorTransport>> transport =
+      avdrl::service::NewZmqActorTransport(options.learner, socket_setup);
+  if (!transport.ok()) return Fail(absl::StrCat("--learner: ", transport.status().message()));
+  avdrl::actor::Actor actor(*std::move(transport), options);
   std::shared_ptr<avdrl::service::ActorMetrics> metrics;
   std::unique_ptr<avdrl::service::MetricsHttpServer> metrics_server;  // goes away before `actor`
   if (!metrics_bind.empty()) {

@@ -205,13 +205,13 @@ absl::StatusOr<std::shared_ptr<EvalPolicy>> EvalPolicy::Create(
 }
 
 absl::StatusOr<std::shared_ptr<const EvalPolicy>> LoadPolicy(
-    const CheckpointSource& source, zmq::context_t* context, std::chrono::milliseconds timeout,
+    const CheckpointSource& source, std::chrono::milliseconds timeout,
     const std::optional<proto::SimConfig>& sim_override,
     service::ControlClient::SocketSetup socket_setup) {
   proto::Checkpoint ckpt;
   std::string path = source.path;
   if (source.from_learner) {
-    service::ControlClient client(context, source.endpoint, std::move(socket_setup));
+    service::ControlClient client(source.endpoint, std::move(socket_setup));
     absl::StatusOr<proto::CheckpointReply> reply = PullCheckpoint(&client, source.version, timeout);
     if (!reply.ok()) return reply.status();
     path = reply->path();

@@ -17,7 +17,6 @@
 #include "common/sim/params.h"
 #include "proto/checkpoint.pb.h"
 #include "proto/eval.pb.h"
-#include "zmq.hpp"
 
 namespace avdrl::evaluator {
 
@@ -96,11 +95,11 @@ class EvalPolicy {
   proto::CheckpointInfo info_;
 };
 
-// Reads or pulls the checkpoint `source` names and validates it. `context` and `socket_setup`
-// (e.g. CURVE client keys, service::CurveClientSetup) are used only for a learner source (a fresh
-// ControlClient per call).
+// Reads or pulls the checkpoint `source` names and validates it. `socket_setup` (e.g. CURVE client
+// keys, service::CurveClientSetup) is used only for a learner source (a fresh ControlClient per
+// call).
 absl::StatusOr<std::shared_ptr<const EvalPolicy>> LoadPolicy(
-    const CheckpointSource& source, zmq::context_t* context, std::chrono::milliseconds timeout,
+    const CheckpointSource& source, std::chrono::milliseconds timeout,
     const std::optional<proto::SimConfig>& sim_override = std::nullopt,
     service::ControlClient::SocketSetup socket_setup = nullptr);
 

@@ -322,13 +322,12 @@ absl::Status RunCommand(const RunCommandOptions& o, std::ostream* out) {
     return absl::InvalidArgumentError("give one of --checkpoint or --policy");
   }
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> policy;
-  zmq::context_t context;
   if (!o.policy.empty()) {
     policy = LoadScripted(o);
   } else {
     absl::StatusOr<CheckpointSource> source = ParseCheckpointSource(o.checkpoint);
     if (!source.ok()) return source.status();
-    policy = LoadPolicy(*source, &context, o.timeout, o.eval.sim_override, o.socket_setup);
+    policy = LoadPolicy(*source, o.timeout, o.eval.sim_override, o.socket_setup);
   }
   if (!policy.ok()) return policy.status();
   absl::StatusOr<Summary> summary = EvaluatePolicy(**policy, o.eval, o.out_dir, out);
@@ -481,8 +480,7 @@ absl::Status FollowCommand(const FollowCommandOptions& o, std::ostream* out) {
     }
     spdlog::info("continuing {} ({} checkpoints already evaluated)", curve_path, rows.size());
   }
-  zmq::context_t context;
-  service::ControlClient client(&context, source->endpoint, o.socket_setup);
+  service::ControlClient client(source->endpoint, o.socket_setup);
   int new_evaluations = 0;
   auto last_new = std::chrono::steady_clock::now();
   std::string last_problem;

@@ -34,8 +34,8 @@ int Fail(const std::string& what) {
   return 1;
 }
 
-// GetStatus with a CURVE client key (FetchStatus without one).
-absl::StatusOr<avdrl::proto::Status> FetchSecureStatus(zmq::context_t* context, const std::string& endpoint,
+// GetStatus with a CURVE client key.
+absl::StatusOr<avdrl::proto::Status> FetchSecureStatus(const std::string& endpoint,
                                                        const std::string& key_file,
                                                        const std::string& server_key_file,
                                                        std::chrono::milliseconds timeout) {
@@ -43,14 +43,7 @@ absl::StatusOr<avdrl::proto::Status> FetchSecureStatus(zmq::context_t* context, 
   if (!keys.ok()) return keys.status();
   absl::StatusOr<std::string> server = avdrl::service::ReadPublicKeyFile(server_key_file);
   if (!server.ok()) return server.status();
-  avdrl::service::ControlClient client(context, endpoint, avdrl::service::CurveClientSetup(*keys, *server));
-  avdrl::proto::Envelope req;
-  req.mutable_get_status();
-  absl::StatusOr<avdrl::proto::Envelope> rep = client.Request(std::move(req), timeout);
-  if (!rep.ok()) return rep.status();
-  if (rep->has_error()) return absl::InternalError(absl::StrCat("learner error: ", rep->error().message()));
-  if (!rep->has_status()) return absl::InternalError("the learner's reply carries no status");
-  return rep->status();
+  return avdrl::learner::FetchStatus(endpoint, timeout, avdrl::service::CurveClientSetup(*keys, *server));
 }
 
 }  // namespace
@@ -137,12 +130,10 @@ int main(int argc, char** argv) {
     absl::StatusOr<avdrl::service::Endpoint> ep = avdrl::service::ParseConnectEndpoint(connect);
     if (!ep.ok()) return Fail(absl::StrCat("--connect: ", ep.status().message()));
     connect = ep->ToString();
-    zmq::context_t context;
     const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(timeout_s * 1000));
     absl::StatusOr<avdrl::proto::Status> st =
-        status_key.empty()
-            ? avdrl::learner::FetchStatus(&context, connect, timeout)
-            : FetchSecureStatus(&context, connect, status_key, status_server_key, timeout);
+        status_key.empty() ? avdrl::learner::FetchStatus(connect, timeout)
+                           : FetchSecureStatus(connect, status_key, status_server_key, timeout);
     if (!st.ok()) return Fail(std::string(st.status().message()));
     std::cout << (json ? avdrl::learner::StatusToJson(*st) : avdrl::learner::FormatStatus(*st));
     return 0;
@@ -212,6 +203,8 @@ int main(int argc, char** argv) {
   // Declared in this order so that they go away in the other: metrics, then the ZAP handler (only
   // after RunLearner closed the sockets it guards), then the context.
   zmq::context_t context;
+  avdrl::service::LearnerTransportOptions transport =
+      avdrl::service::LearnerTransportOptions::FromConfig(*lc);
   std::unique_ptr<avdrl::service::CurveServer> curve_server;
   if (curve) {
     absl::StatusOr<avdrl::service::CurveKeyPair> keys = avdrl::service::ReadKeyPairFile(curve_key);
@@ -225,7 +218,7 @@ int main(int argc, char** argv) {
         avdrl::service::CurveServer::Start(&context, std::move(co));
     if (!cs.ok()) return Fail(std::string(cs.status().message()));
     curve_server = std::move(*cs);
-    options.socket_setup = curve_server->AsSocketSetup();
+    transport.setup = curve_server->AsSocketSetup();
     log->info("CURVE on: public key {}, {} client key(s) allowed ({})", keys->public_key, allowed->size(),
               curve_allow);
   }
@@ -250,7 +243,9 @@ int main(int argc, char** argv) {
     log->info("metrics: {}/metrics (port {}), health {}/healthz, readiness {}/readyz", metrics_server->Url(),
               metrics_server->port(), metrics_server->Url(), metrics_server->Url());
   }
-  if (absl::Status s = avdrl::learner::RunLearner(*config, options, &context, log); !s.ok()) {
+  if (absl::Status s = avdrl::learner::RunLearner(
+          *config, options, avdrl::service::NewZmqLearnerTransport(std::move(transport), &context), log);
+      !s.ok()) {
     log->error("{}", s.ToString());
     return 1;
   }

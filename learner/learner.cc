@@ -80,11 +80,11 @@ const std::vector<std::string>& ServiceColumns() {
 
 class Learner {
  public:
-  Learner(const proto::RunConfig& config, const LearnerOptions& options, zmq::context_t* context,
-          std::shared_ptr<spdlog::logger> log)
+  Learner(const proto::RunConfig& config, const LearnerOptions& options,
+          std::unique_ptr<service::LearnerTransport> transport, std::shared_ptr<spdlog::logger> log)
       : config_(config),
         options_(options),
-        context_(context),
+        transport_(std::move(transport)),
         log_(std::move(log)),
         store_(absl::StrCat(options.run_dir, "/", kCheckpointsDir),
                config.train().keep_checkpoints()),
@@ -128,7 +128,7 @@ class Learner {
 
   const proto::RunConfig config_;
   const LearnerOptions options_;
-  zmq::context_t* context_;
+  std::unique_ptr<service::LearnerTransport> transport_;  // until the server takes it
   std::shared_ptr<spdlog::logger> log_;
   rl::CheckpointStore store_;
   std::unique_ptr<rl::RunDirLock> run_lock_;  // held while the run writes its dir
@@ -189,9 +189,8 @@ absl::Status Learner::Start() {
   Publish(false);
 
   ServerOptions so = ServerOptions::FromConfig(config_.learner());
-  so.socket_setup = options_.socket_setup;
   so.load_checkpoint = [this](int64_t version) { return LoadCheckpoint(version); };
-  server_ = std::make_unique<LearnerServer>(context_, &state_, so);
+  server_ = std::make_unique<LearnerServer>(std::move(transport_), &state_, so);
   // The first status reply already names the run (launchers check the run dir of the learner
   // answering on their ports).
   UpdateStatus();
@@ -590,8 +589,9 @@ absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
 }
 
 absl::Status RunLearner(const proto::RunConfig& config, const LearnerOptions& options,
-                        zmq::context_t* context, const std::shared_ptr<spdlog::logger>& log) {
-  Learner learner(config, options, context, log);
+                        std::unique_ptr<service::LearnerTransport> transport,
+                        const std::shared_ptr<spdlog::logger>& log) {
+  Learner learner(config, options, std::move(transport), log);
   absl::Status s = learner.Start();
   if (s.ok()) s = learner.Run();
   learner.Shutdown();

@@ -24,10 +24,10 @@
 #include <string>
 
 #include "absl/status/status.h"
+#include "common/service/transport.h"
 #include "proto/run.pb.h"
 #include "proto/wire.pb.h"
 #include "spdlog/logger.h"
-#include "zmq.hpp"
 
 namespace avdrl::learner {
 
@@ -38,8 +38,6 @@ struct LearnerOptions {
   // the next opportunity and go on (Slurm's USR1 before a requeue sets both).
   const std::atomic<bool>* stop = nullptr;
   std::atomic<bool>* checkpoint_now = nullptr;
-  // Sets security options on each learner socket before it binds (CURVE, ZAP).
-  std::function<void(zmq::socket_t&)> socket_setup;
   // Called once the sockets are bound, with the ports (tests bind tcp://127.0.0.1:*).
   std::function<void(int trajectory, int weights, int control)> on_bound;
   // Called once the learner owns the run dir (locked, sockets bound), before its first write
@@ -60,8 +58,11 @@ absl::Status ValidateServiceConfig(const proto::RunConfig& config);
 // Runs the learner to the end of training (or until *stop). REQUIRES: rl::ValidateRunConfig and
 // ValidateServiceConfig pass. Errors: bind failures (Unavailable, naming the address), a run dir
 // that holds a run without --resume (FailedPrecondition), checkpoint/config mismatches on resume.
+// `transport` is bound by the learner (service::NewZmqLearnerTransport with
+// LearnerTransportOptions::FromConfig(config.learner()) in avdrl-learner; a fake in tests).
 absl::Status RunLearner(const proto::RunConfig& config, const LearnerOptions& options,
-                        zmq::context_t* context, const std::shared_ptr<spdlog::logger>& log);
+                        std::unique_ptr<service::LearnerTransport> transport,
+                        const std::shared_ptr<spdlog::logger>& log);
 
 // The metrics.csv header of the learner: avdrl-train's columns, then the service's.
 const std::vector<std::string>& LearnerMetricsColumns();

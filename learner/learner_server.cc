@@ -24,15 +24,7 @@ constexpr int kBurst = 32;
 
 ServerOptions ServerOptions::FromConfig(const proto::LearnerConfig& c) {
   ServerOptions o;
-  o.trajectory_bind = c.trajectory_bind();
-  o.weights_bind = c.weights_bind();
-  o.control_bind = c.control_bind();
-  o.control_local_bind = c.control_local_bind();
-  o.max_message_bytes = static_cast<int64_t>(c.max_message_mb()) << 20;
-  o.receive_hwm = c.receive_hwm();
-  o.receive_buffer_bytes = c.receive_buffer_kb() * 1024;
   o.chunk_queue = c.chunk_queue();
-  o.linger = std::chrono::milliseconds(static_cast<int64_t>(c.linger_s() * 1000));
   o.chunk_steps = c.chunk_steps();
   return o;
 }
@@ -59,56 +51,17 @@ void FillStatus(const LearnerState& state, Clock::time_point now, proto::Status*
   }
 }
 
-LearnerServer::LearnerServer(zmq::context_t* context, LearnerState* state, ServerOptions options)
-    : context_(context), state_(state), options_(std::move(options)) {}
+LearnerServer::LearnerServer(std::unique_ptr<service::LearnerTransport> transport,
+                             LearnerState* state, ServerOptions options)
+    : transport_(std::move(transport)), state_(state), options_(std::move(options)) {}
 
 LearnerServer::~LearnerServer() { Stop(); }
 
 absl::Status LearnerServer::Start() {
-  auto make = [&](zmq::socket_type type, const std::string& addr,
-                  std::unique_ptr<zmq::socket_t>* out, int* port) -> absl::Status {
-    auto s = std::make_unique<zmq::socket_t>(*context_, type);
-    service::SetLinger(*s, options_.linger);
-    s->set(zmq::sockopt::maxmsgsize, options_.max_message_bytes);
-    if (type == zmq::socket_type::pull) {  // options reach connections accepted after bind
-      s->set(zmq::sockopt::rcvhwm, options_.receive_hwm);
-      s->set(zmq::sockopt::rcvbuf, options_.receive_buffer_bytes);
-    }
-    if (type == zmq::socket_type::router || type == zmq::socket_type::pub) {
-      s->set(zmq::sockopt::sndhwm, options_.send_hwm);
-    }
-    if (type == zmq::socket_type::router && !options_.control_local_bind.empty()) {
-      // Security options only reach later binds: this endpoint stays without CURVE.
-      try {
-        s->bind(options_.control_local_bind);
-      } catch (const zmq::error_t& e) {
-        return absl::UnavailableError(
-            absl::StrCat("cannot bind ", options_.control_local_bind, ": ", e.what()));
-      }
-    }
-    if (options_.socket_setup) options_.socket_setup(*s);
-    try {
-      s->bind(addr);
-    } catch (const zmq::error_t& e) {
-      return absl::UnavailableError(absl::StrCat("cannot bind ", addr, ": ", e.what()));
-    }
-    *port = service::BoundPort(*s);
-    *out = std::move(s);
-    return absl::OkStatus();
-  };
-  if (absl::Status st = make(zmq::socket_type::pull, options_.trajectory_bind, &pull_, &trajectory_port_);
-      !st.ok()) {
-    return st;
-  }
-  if (absl::Status st = make(zmq::socket_type::pub, options_.weights_bind, &pub_, &weights_port_);
-      !st.ok()) {
-    return st;
-  }
-  if (absl::Status st = make(zmq::socket_type::router, options_.control_bind, &router_, &control_port_);
-      !st.ok()) {
-    return st;
-  }
-  // Replies to a vanished peer are dropped by ROUTER; that is what we want (it will retry).
+  if (absl::Status s = transport_->Bind(); !s.ok()) return s;
+  trajectory_port_ = transport_->trajectory_port();
+  weights_port_ = transport_->weights_port();
+  control_port_ = transport_->control_port();
   thread_ = std::thread([this] { Run(); });
   return absl::OkStatus();
 }
@@ -116,16 +69,11 @@ absl::Status LearnerServer::Start() {
 void LearnerServer::Stop() {
   stop_ = true;
   if (thread_.joinable()) thread_.join();
-  for (auto* s : {&pull_, &pub_, &router_}) {
-    if (*s) (*s)->close();
-    s->reset();
-  }
+  transport_->Close();
 }
 
-void LearnerServer::Reply(const zmq::message_t& routing_id, const proto::Envelope& reply) {
-  zmq::message_t id(routing_id.data(), routing_id.size());
-  zmq::message_t body = service::ToMessage(reply);
-  if (service::TrySend(*router_, id, /*more=*/true)) service::TrySend(*router_, body);
+void LearnerServer::Reply(const std::string& peer, const proto::Envelope& reply) {
+  transport_->Reply(peer, reply.SerializeAsString());
 }
 
 void LearnerServer::PublishIfNew() {
@@ -136,8 +84,7 @@ void LearnerServer::PublishIfNew() {
     published_seq_ = state_->publish_seq;
     state_->weights.SerializeToString(&bytes);
   }
-  zmq::message_t msg(bytes.data(), bytes.size());
-  service::TrySend(*pub_, msg);
+  transport_->Publish(bytes);
 }
 
 void LearnerServer::LogRejection(const std::string& line, const std::string& kind) {
@@ -151,7 +98,9 @@ void LearnerServer::LogRejection(const std::string& line, const std::string& kin
   }
 }
 
-void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& body) {
+void LearnerServer::HandleControl(const service::ControlRequest& request) {
+  const std::string& body = request.body;
+  const std::string& routing_id = request.peer;
   absl::StatusOr<proto::Envelope> req = service::ParseEnvelope(body.data(), body.size());
   const auto now = Clock::now();
   if (!req.ok()) {
@@ -254,7 +203,7 @@ void LearnerServer::HandleControl(zmq::message_t& routing_id, zmq::message_t& bo
   Reply(routing_id, reply);
 }
 
-void LearnerServer::HandleChunk(zmq::message_t& body) {
+void LearnerServer::HandleChunk(const std::string& body) {
   LearnerEvent ev;
   ev.kind = LearnerEvent::kChunk;
   proto::TrajectoryChunk& c = ev.chunk;
@@ -348,29 +297,18 @@ void LearnerServer::Run() {
       std::lock_guard<std::mutex> lock(state_->mu);
       room = state_->QueuedChunks() < options_.chunk_queue;
     }
-    zmq::pollitem_t items[2] = {{static_cast<void*>(*router_), 0, ZMQ_POLLIN, 0},
-                                {static_cast<void*>(*pull_), 0, ZMQ_POLLIN, 0}};
-    service::Poll(items, room ? 2 : 1, kPollTimeout);
-    if (items[0].revents & ZMQ_POLLIN) {
-      for (int k = 0; k < kBurst; ++k) {
-        zmq::message_t id, body;
-        if (!service::TryRecv(*router_, &id)) break;
-        if (!id.more() || !service::TryRecv(*router_, &body)) continue;
-        while (body.more()) {  // a client sent more frames than one: drop the rest
-          zmq::message_t extra;
-          if (!service::TryRecv(*router_, &extra)) break;
-        }
-        HandleControl(id, body);
-      }
+    transport_->Wait(kPollTimeout, room);
+    for (int k = 0; k < kBurst; ++k) {
+      std::optional<service::ControlRequest> request = transport_->NextRequest();
+      if (!request.has_value()) break;
+      HandleControl(*request);
     }
-    if (room && (items[1].revents & ZMQ_POLLIN)) {
-      for (int k = 0; k < kBurst; ++k) {
-        zmq::message_t body;
-        if (!service::TryRecv(*pull_, &body)) break;
-        HandleChunk(body);
-        std::lock_guard<std::mutex> lock(state_->mu);
-        if (state_->QueuedChunks() >= options_.chunk_queue) break;
-      }
+    for (int k = 0; room && k < kBurst; ++k) {
+      std::optional<std::string> body = transport_->NextChunk();
+      if (!body.has_value()) break;
+      HandleChunk(*body);
+      std::lock_guard<std::mutex> lock(state_->mu);
+      if (state_->QueuedChunks() >= options_.chunk_queue) break;
     }
     PublishIfNew();
     const auto now = Clock::now();

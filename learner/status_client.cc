@@ -18,9 +18,9 @@ const char* PhaseName(proto::TrainingPhase phase) {
   }
 }
 
-absl::StatusOr<proto::Status> FetchStatus(zmq::context_t* context, const std::string& endpoint,
-                                          std::chrono::milliseconds timeout) {
-  service::ControlClient client(context, endpoint);
+absl::StatusOr<proto::Status> FetchStatus(const std::string& endpoint, std::chrono::milliseconds timeout,
+                                          service::SocketSetup setup) {
+  service::ControlClient client(endpoint, std::move(setup));
   proto::Envelope req;
   req.mutable_get_status();
   absl::StatusOr<proto::Envelope> rep = client.Request(std::move(req), timeout);

@@ -6,16 +6,17 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "common/service/endpoint.h"
 #include "proto/wire.pb.h"
-#include "zmq.hpp"
 
 namespace avdrl::learner {
 
-// GetStatus over the control socket at `endpoint` (tcp://HOST:PORT or HOST:PORT), with a deadline.
+// GetStatus over the control socket at `endpoint` (tcp://HOST:PORT or HOST:PORT), with a deadline;
+// `setup` sets CURVE client keys (service::CurveClientSetup) when the learner wants them.
 // DeadlineExceeded/Unavailable when the learner does not answer in time; InvalidArgument for an
 // endpoint that is not one (service::ParseConnectEndpoint).
-absl::StatusOr<proto::Status> FetchStatus(zmq::context_t* context, const std::string& endpoint,
-                                          std::chrono::milliseconds timeout);
+absl::StatusOr<proto::Status> FetchStatus(const std::string& endpoint, std::chrono::milliseconds timeout,
+                                          service::SocketSetup setup = nullptr);
 
 // Human-readable: phase, version, steps and target, steps/s, the training return and crash rate
 // (last 100 episodes, "-" before the first), actors (with heartbeat ages), the last checkpoint,

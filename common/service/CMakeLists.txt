@@ -12,6 +12,7 @@ avdrl_add_library(avdrl_service
     metrics_http.cc
     security.cc
     service_metrics.cc
+    transport.cc
   PUBLIC_DEPS
     avdrl_proto
     avdrl_util

@@ -12,8 +12,14 @@ constexpr std::chrono::milliseconds kLinger{0};
 
 }  // namespace
 
+ControlClient::ControlClient(std::string endpoint, SocketSetup setup)
+    : ControlClient(nullptr, std::move(endpoint), std::move(setup)) {}
+
 ControlClient::ControlClient(zmq::context_t* context, std::string endpoint, SocketSetup setup)
-    : context_(context), endpoint_(std::move(endpoint)), setup_(std::move(setup)) {
+    : own_context_(context == nullptr ? std::make_unique<zmq::context_t>() : nullptr),
+      context_(context == nullptr ? own_context_.get() : context),
+      endpoint_(std::move(endpoint)),
+      setup_(std::move(setup)) {
   if (absl::StatusOr<Endpoint> ep = ParseConnectEndpoint(endpoint_); ep.ok()) {
     endpoint_ = ep->ToString();
   } else {

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "common/service/endpoint.h"
 #include "proto/wire.pb.h"
 #include "zmq.hpp"
 
@@ -22,8 +23,10 @@ namespace avdrl::service {
 class ControlClient {
  public:
   // Sets options (e.g. CURVE keys) on every new socket before it connects.
-  using SocketSetup = std::function<void(zmq::socket_t&)>;
+  using SocketSetup = service::SocketSetup;
 
+  // A client with a ZeroMQ context of its own (one-off clients: the evaluator, `status`).
+  explicit ControlClient(std::string endpoint, SocketSetup setup = nullptr);
   // `context` must outlive the client. `endpoint` is the learner's control socket, as
   // ParseConnectEndpoint reads it (tcp://HOST:PORT, or HOST:PORT). An endpoint it refuses (or that
   // zmq refuses) does not throw: every Request then fails with InvalidArgument naming it.
@@ -42,6 +45,7 @@ class ControlClient {
  private:
   void Reconnect();
 
+  std::unique_ptr<zmq::context_t> own_context_;  // the one-off clients' context
   zmq::context_t* context_;
   std::string endpoint_;
   SocketSetup setup_;

@@ -3,12 +3,17 @@
 #define AVDRL_COMMON_SERVICE_ENDPOINT_H_
 
 #include <chrono>
+#include <functional>
 #include <string>
 
 #include "absl/status/statusor.h"
 #include "zmq.hpp"
 
 namespace avdrl::service {
+
+// Sets options (CURVE keys, a ZAP domain) on a ZeroMQ socket before it binds or connects
+// (service::CurveClientSetup, CurveServer::AsSocketSetup).
+using SocketSetup = std::function<void(zmq::socket_t&)>;
 
 struct Endpoint {
   std::string host;  // a name, an IPv4 address, or "*" (bind only)

@@ -47,7 +47,7 @@ TEST(CheckpointSource, MissingCheckpointFile) {
   zmq::context_t ctx;
   absl::StatusOr<CheckpointSource> src = ParseCheckpointSource(test::TempDir("m") + "/nope.pb");
   ASSERT_TRUE(src.ok());
-  absl::StatusOr<std::shared_ptr<const EvalPolicy>> p = LoadPolicy(*src, &ctx, milliseconds(100));
+  absl::StatusOr<std::shared_ptr<const EvalPolicy>> p = LoadPolicy(*src, milliseconds(100));
   EXPECT_EQ(p.status().code(), absl::StatusCode::kNotFound);
   EXPECT_NE(p.status().message().find("nope.pb' does not exist"), std::string::npos) << p.status();
 }
@@ -57,7 +57,7 @@ TEST(CheckpointSource, LoadsAValidCheckpointFile) {
   ASSERT_TRUE(WriteBinaryProtoFile(path, test::MakeCheckpoint(2, 5, 42)).ok());
   zmq::context_t ctx;
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> p =
-      LoadPolicy(*ParseCheckpointSource(path), &ctx, milliseconds(100));
+      LoadPolicy(*ParseCheckpointSource(path), milliseconds(100));
   ASSERT_TRUE(p.ok()) << p.status();
   EXPECT_EQ((*p)->attention_heads(), 2);
   EXPECT_EQ((*p)->info().policy_version(), 42);
@@ -109,7 +109,7 @@ TEST(CheckpointPull, UnreachableLearnerHitsTheDeadline) {
   zmq::context_t ctx;
   const std::string endpoint = absl::StrCat("tcp://127.0.0.1:", test::FreePort());
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> p =
-      LoadPolicy(*ParseCheckpointSource(endpoint + "@latest"), &ctx, milliseconds(300));
+      LoadPolicy(*ParseCheckpointSource(endpoint + "@latest"), milliseconds(300));
   EXPECT_EQ(p.status().code(), absl::StatusCode::kDeadlineExceeded) << p.status();
   EXPECT_NE(p.status().message().find(endpoint), std::string::npos) << p.status();
   EXPECT_NE(p.status().message().find("within 300 ms"), std::string::npos) << p.status();
@@ -147,19 +147,19 @@ TEST(CheckpointPull, PullsLatestAndAVersionFromAFakeLearner) {
   });
   zmq::context_t ctx;
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> latest =
-      LoadPolicy(*ParseCheckpointSource(learner.endpoint()), &ctx, milliseconds(5000));
+      LoadPolicy(*ParseCheckpointSource(learner.endpoint()), milliseconds(5000));
   ASSERT_TRUE(latest.ok()) << latest.status();
   EXPECT_EQ((*latest)->info().policy_version(), 9);
   EXPECT_EQ((*latest)->info().path(), "/runs/x/checkpoint-9.pb");
   EXPECT_EQ((*latest)->info().source(), learner.endpoint());
 
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> v4 =
-      LoadPolicy(*ParseCheckpointSource(learner.endpoint() + "@4"), &ctx, milliseconds(5000));
+      LoadPolicy(*ParseCheckpointSource(learner.endpoint() + "@4"), milliseconds(5000));
   ASSERT_TRUE(v4.ok()) << v4.status();
   EXPECT_EQ((*v4)->info().policy_version(), 4);
 
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> missing =
-      LoadPolicy(*ParseCheckpointSource(learner.endpoint() + "@5"), &ctx, milliseconds(5000));
+      LoadPolicy(*ParseCheckpointSource(learner.endpoint() + "@5"), milliseconds(5000));
   EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound) << missing.status();
   EXPECT_NE(missing.status().message().find("no checkpoint of version 5"), std::string::npos);
   std::lock_guard<std::mutex> lock(mu);
@@ -189,7 +189,7 @@ TEST(CheckpointPull, PulledSpecMismatchIsRefused) {
   });
   zmq::context_t ctx;
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> p =
-      LoadPolicy(*ParseCheckpointSource(learner.endpoint()), &ctx, milliseconds(5000));
+      LoadPolicy(*ParseCheckpointSource(learner.endpoint()), milliseconds(5000));
   EXPECT_EQ(p.status().code(), absl::StatusCode::kInvalidArgument) << p.status();
   EXPECT_NE(p.status().message().find("model spec does not validate"), std::string::npos);
 }

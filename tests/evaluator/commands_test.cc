@@ -453,7 +453,7 @@ TEST(Commands, MissingLaneChangesAreErrors) {
   EXPECT_NE(st.message().find("--lane-change 1:999: episode 1 has no lane change"), std::string::npos) << st;
   EXPECT_TRUE(fs::exists(o.out_dir + "/summary.json"));
   absl::StatusOr<std::shared_ptr<const EvalPolicy>> policy =
-      LoadPolicy(*ParseCheckpointSource(ckpt), nullptr, milliseconds(100));
+      LoadPolicy(*ParseCheckpointSource(ckpt), milliseconds(100));
   ASSERT_TRUE(policy.ok()) << policy.status();
   o.eval.missing_lane_changes_are_errors = false;
   EXPECT_TRUE(EvaluatePolicy(**policy, o.eval, dir + "/warn", nullptr).ok());

@@ -48,8 +48,9 @@ class LearnerServerMemoryTest : public ::testing::Test {
     state_->weights.set_phase(proto::PHASE_PPO);
     state_->publish_seq = 1;
     ServerOptions o;
-    o.trajectory_bind = o.weights_bind = o.control_bind = "tcp://127.0.0.1:*";
-    o.max_message_bytes = 8 << 20;
+    service::LearnerTransportOptions t;
+    t.trajectory_bind = t.weights_bind = t.control_bind = "tcp://127.0.0.1:*";
+    t.max_message_bytes = 8 << 20;
     o.load_checkpoint = [this](int64_t) -> absl::StatusOr<proto::CheckpointReply> {
       proto::CheckpointReply r;
       r.set_path("ckpt.pb");
@@ -57,7 +58,7 @@ class LearnerServerMemoryTest : public ::testing::Test {
       ++served_;
       return r;
     };
-    server_ = std::make_unique<LearnerServer>(&ctx_, state_.get(), o);
+    server_ = std::make_unique<LearnerServer>(service::NewZmqLearnerTransport(t), state_.get(), o);
     ASSERT_TRUE(server_->Start().ok());
   }
   void TearDown() override { server_->Stop(); }

@@ -30,11 +30,12 @@ class LearnerServerTest : public ::testing::Test {
     state_->sync = true;
     state_->config.mutable_train()->set_num_envs(8);
     ServerOptions o;
-    o.trajectory_bind = o.weights_bind = o.control_bind = "tcp://127.0.0.1:*";
     o.chunk_steps = 2;
     o.chunk_queue = 4;
-    o.max_message_bytes = 1 << 20;
-    server_ = std::make_unique<LearnerServer>(&ctx_, state_.get(), o);
+    service::LearnerTransportOptions t;
+    t.trajectory_bind = t.weights_bind = t.control_bind = "tcp://127.0.0.1:*";
+    t.max_message_bytes = 1 << 20;
+    server_ = std::make_unique<LearnerServer>(service::NewZmqLearnerTransport(t), state_.get(), o);
     ASSERT_TRUE(server_->Start().ok());
     client_ = std::make_unique<service::ControlClient>(
         &ctx_, "tcp://127.0.0.1:" + std::to_string(server_->control_port()));

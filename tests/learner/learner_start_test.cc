@@ -71,8 +71,10 @@ class LearnerStartTest : public ::testing::Test {
     std::atomic<bool> stop{false};
     o.stop = &stop;
     o.on_run_dir_ready = [log_opened] { *log_opened = true; };
-    zmq::context_t ctx;
-    return RunLearner(config_, o, &ctx, QuietLog());
+    return RunLearner(config_, o,
+                      service::NewZmqLearnerTransport(
+                          service::LearnerTransportOptions::FromConfig(config_.learner())),
+                      QuietLog());
   }
 
   fs::path dir_;

@@ -83,12 +83,14 @@ proto::Welcome AWelcome(int env_begin, int num_envs) {
 
 absl::Status RunActorAgainst(const proto::Welcome& welcome, int envs_asked) {
   FakeLearner learner(welcome);
-  zmq::context_t ctx;
   ActorOptions o;
   o.learner = learner.endpoint();
   o.num_envs = envs_asked;
   o.give_up_after = 5s;
-  Actor actor(&ctx, o);
+  absl::StatusOr<std::unique_ptr<service::ActorTransport>> transport =
+      service::NewZmqActorTransport(o.learner);
+  if (!transport.ok()) return transport.status();
+  Actor actor(*std::move(transport), o);
   std::atomic<bool> stop{false};
   return actor.Run(&stop);
 }

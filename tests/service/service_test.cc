@@ -86,7 +86,7 @@ class ServiceTest : public ::testing::Test {
   }
 
   std::optional<proto::Status> Status() {
-    absl::StatusOr<proto::Status> s = learner::FetchStatus(&ctx_, Control(), 500ms);
+    absl::StatusOr<proto::Status> s = learner::FetchStatus(Control(), 500ms);
     if (!s.ok()) return std::nullopt;
     return *s;
   }
@@ -598,7 +598,7 @@ TEST_F(ServiceTest, AddressesWithoutSchemeAreTakenAsTcpAndBadOnesRefusedWithoutA
   EXPECT_THAT(status.Log(), ::testing::HasSubstr("phase: ppo"));
   EXPECT_THAT(status.Log(), ::testing::HasSubstr("actors alive: 1"));
   // The library call as well (service::ControlClient reads the address).
-  absl::StatusOr<proto::Status> direct = learner::FetchStatus(&ctx_, plain, 5s);
+  absl::StatusOr<proto::Status> direct = learner::FetchStatus(plain, 5s);
   ASSERT_TRUE(direct.ok()) << direct.status();
   EXPECT_GE(direct->version(), 2);
   // Anything that is not a tcp endpoint is refused with exit code 1 and a message, never an abort.
@@ -616,7 +616,7 @@ TEST_F(ServiceTest, AddressesWithoutSchemeAreTakenAsTcpAndBadOnesRefusedWithoutA
               absl::StrCat(dir_, "/bad_actor", k, ".log"));
     EXPECT_EQ(a.Wait(20s), 1) << address << ": " << a.Log();
     EXPECT_THAT(a.Log(), ::testing::HasSubstr("--learner: '" + address + "'")) << a.Log();
-    absl::StatusOr<proto::Status> lib = learner::FetchStatus(&ctx_, address, 500ms);
+    absl::StatusOr<proto::Status> lib = learner::FetchStatus(address, 500ms);
     EXPECT_EQ(lib.status().code(), absl::StatusCode::kInvalidArgument) << address << ": " << lib.status();
     ++k;
   }
