@@ -52,15 +52,17 @@ double Seconds(Clock::time_point a, Clock::time_point b) {
 }
 
 // The columns the learner adds to avdrl-train's, typed: the policy lag of the batch's chunks, the
-// actors, the env copies in the batch, the seconds waited for it, and the rejected messages by
-// reason (service::Reject order).
+// actors, the env copies in the batch, the seconds waited for it, the synchronous batches begun
+// again so far (learner.batch_timeout_s), and the rejected messages by reason (service::Reject
+// order).
 struct ServiceRow {
   double lag_min = kNaN, lag_mean = kNaN, lag_max = kNaN, actors_alive = kNaN,
-         envs_in_batch = kNaN, wait_s = kNaN;
+         envs_in_batch = kNaN, wait_s = kNaN, batches_restarted = kNaN;
   std::array<double, service::kNumRejects> dropped{};
 
   std::vector<double> Values() const {
-    std::vector<double> v = {lag_min, lag_mean, lag_max, actors_alive, envs_in_batch, wait_s};
+    std::vector<double> v = {lag_min, lag_mean, lag_max, actors_alive, envs_in_batch, wait_s,
+                             batches_restarted};
     v.insert(v.end(), dropped.begin(), dropped.end());
     return v;
   }
@@ -69,7 +71,7 @@ struct ServiceRow {
 const std::vector<std::string>& ServiceColumns() {
   static const std::vector<std::string> cols = [] {
     std::vector<std::string> c = {"lag_min", "lag_mean", "lag_max", "actors_alive",
-                                  "envs_in_batch", "wait_s"};
+                                  "envs_in_batch", "wait_s", "batches_restarted"};
     for (int r = 0; r < service::kNumRejects; ++r) {
       c.push_back(absl::StrCat("dropped_", service::RejectName(static_cast<service::Reject>(r))));
     }
@@ -144,6 +146,8 @@ class Learner {
 
   Clock::time_point start_ = Clock::now();
   Clock::time_point batch_start_ = Clock::now();
+  Clock::time_point last_chunk_ = Clock::now();  // sync: the batch's last accepted chunk (or start)
+  int64_t batches_restarted_ = 0;
   Clock::time_point last_progress_ = Clock::now();
   int64_t progress_steps_ = 0;
   double steps_per_s_ = 0;
@@ -285,7 +289,7 @@ bool Learner::TryActivate() {
   const bool first = counters().policy_version() == 0 && batch_id_ == 0;
   if (alive.empty() || (first && envs < min_envs)) return false;
   sync_assembler_->Begin(++batch_id_, alive);
-  batch_start_ = Clock::now();
+  batch_start_ = last_chunk_ = Clock::now();
   Publish(false);
   return true;
 }
@@ -309,6 +313,8 @@ void Learner::HandleEvent(LearnerEvent& ev) {
       now.max_policy_lag = config_.learner().max_policy_lag();
       if (std::optional<service::Reject> r = assembler_->Add(std::move(ev.chunk), now); r.has_value()) {
         CountDrop(*r);
+      } else {
+        last_chunk_ = Clock::now();
       }
       break;
     }
@@ -327,6 +333,7 @@ ServiceRow Learner::MakeServiceRow(double wait_s) {
   }
   row.envs_in_batch = assembled_.batch.num_envs;
   row.wait_s = wait_s;
+  row.batches_restarted = static_cast<double>(batches_restarted_);
   std::lock_guard<std::mutex> lock(state_.mu);
   row.actors_alive = state_.registry.alive_count();
   for (int r = 0; r < service::kNumRejects; ++r) row.dropped[r] = static_cast<double>(state_.rejected[r]);
@@ -481,6 +488,16 @@ absl::Status Learner::Run() {
     }
     for (LearnerEvent& ev : events) HandleEvent(ev);
     if (sync_ && !sync_assembler_->active()) TryActivate();
+    if (sync_ && sync_assembler_->active() && !assembler_->Complete() &&
+        Seconds(last_chunk_, Clock::now()) > config_.learner().batch_timeout_s()) {
+      const int64_t stalled = batch_id_;
+      if (TryActivate()) {
+        ++batches_restarted_;
+        log_->warn("batch {} received no chunk for {:.1f} s (a chunk lost or rejected): begun again as "
+                   "batch {} of version {}; the run differs from avdrl-train's from here",
+                   stalled, config_.learner().batch_timeout_s(), batch_id_, counters().policy_version());
+      }
+    }
     if (assembler_->Complete()) {
       if (absl::Status s = Train(); !s.ok()) return s;
       if (Done()) break;
@@ -559,7 +576,8 @@ absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
         range("learner.chunk_queue", l.chunk_queue(), 1, 100000),
         range("learner.linger_s", l.linger_s(), 0, 3600),
         range("learner.progress_interval_s", l.progress_interval_s(), 0.1, kMaxSeconds),
-        range("learner.health_stall_s", l.health_stall_s(), 1, kMaxSeconds)}) {
+        range("learner.health_stall_s", l.health_stall_s(), 1, kMaxSeconds),
+        range("learner.batch_timeout_s", l.batch_timeout_s(), 0.01, kMaxSeconds)}) {
     if (!s.ok()) return s;
   }
   if (!l.control_local_bind().empty()) {

@@ -39,3 +39,9 @@ avdrl_add_executable(avdrl-keygen
   SOURCES avdrl_keygen_main.cc
   DEPS avdrl_service CLI11::CLI11
 )
+
+# The in-memory transport (fake_transport.h) for tests of the actor and the learner.
+avdrl_add_library(avdrl_fake_transport
+  SOURCES fake_transport.cc
+  PUBLIC_DEPS avdrl_service
+)

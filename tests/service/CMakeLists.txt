@@ -3,3 +3,5 @@ avdrl_add_test(service_test SOURCES service_test.cc DEPS avdrl_learner avdrl_rl 
 add_dependencies(service_test avdrl-learner avdrl-actor)
 avdrl_add_benchmark(service_bench SOURCES service_bench.cc DEPS avdrl_service avdrl_nn)
 avdrl_add_test(actor_welcome_test SOURCES actor_welcome_test.cc DEPS avdrl_actor LABELS service)
+avdrl_add_test(fake_transport_test SOURCES fake_transport_test.cc
+               DEPS avdrl_learner avdrl_actor avdrl_fake_transport avdrl_rl LABELS service)
