@@ -5,6 +5,7 @@ avdrl_add_library(avdrl_learner
     actor_registry.cc
     batch_assembler.cc
     learner.cc
+    learner_report.cc
     learner_server.cc
     status_client.cc
   PUBLIC_DEPS

@@ -29,6 +29,7 @@
 #include "common/sim/params.h"
 #include "common/util/proto_io.h"
 #include "learner/batch_assembler.h"
+#include "learner/learner_report.h"
 #include "learner/learner_server.h"
 #include "learner/learner_state.h"
 #include "learner/status_client.h"
@@ -44,40 +45,90 @@ constexpr char kCheckpointsDir[] = "checkpoints";
 constexpr auto kEventWait = 50ms;
 // After training, how long the final "done" broadcast is given to reach the actors.
 constexpr auto kDoneGrace = 300ms;
-// The least time between two LearnerOptions::on_status calls.
-constexpr auto kStatusHookInterval = 100ms;
 
 double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
 }
 
-// The columns the learner adds to avdrl-train's, typed: the policy lag of the batch's chunks, the
-// actors, the env copies in the batch, the seconds waited for it, the synchronous batches begun
-// again so far (learner.batch_timeout_s), and the rejected messages by reason (service::Reject
-// order).
-struct ServiceRow {
-  double lag_min = kNaN, lag_mean = kNaN, lag_max = kNaN, actors_alive = kNaN,
-         envs_in_batch = kNaN, wait_s = kNaN, batches_restarted = kNaN;
-  std::array<double, service::kNumRejects> dropped{};
-
-  std::vector<double> Values() const {
-    std::vector<double> v = {lag_min, lag_mean, lag_max, actors_alive, envs_in_batch, wait_s,
-                             batches_restarted};
-    v.insert(v.end(), dropped.begin(), dropped.end());
-    return v;
-  }
-};
-
-const std::vector<std::string>& ServiceColumns() {
-  static const std::vector<std::string> cols = [] {
-    std::vector<std::string> c = {"lag_min", "lag_mean", "lag_max", "actors_alive",
-                                  "envs_in_batch", "wait_s", "batches_restarted"};
-    for (int r = 0; r < service::kNumRejects; ++r) {
-      c.push_back(absl::StrCat("dropped_", service::RejectName(static_cast<service::Reject>(r))));
+// GetCheckpoint's answer: the store's checkpoint of `version` (< 0: the latest). NotFound names
+// the versions kept.
+absl::StatusOr<proto::CheckpointReply> LoadCheckpoint(const rl::CheckpointStore& store, int64_t version) {
+  const std::string path = version < 0 ? store.LatestPath() : store.NumberedPath(version);
+  absl::StatusOr<proto::Checkpoint> ckpt = rl::ReadCheckpoint(path);
+  if (!ckpt.ok()) {
+    if (version >= 0 && ckpt.status().code() == absl::StatusCode::kNotFound) {
+      std::vector<std::string> kept;
+      for (int64_t v : store.List()) kept.push_back(std::to_string(v));
+      return absl::NotFoundError(absl::StrCat("no checkpoint of version ", version,
+                                              " (kept: ", absl::StrJoin(kept, ", "), ")"));
     }
-    return c;
-  }();
-  return cols;
+    return ckpt.status();
+  }
+  proto::CheckpointReply reply;
+  reply.set_path(path);
+  *reply.mutable_checkpoint() = std::move(*ckpt);
+  return reply;
+}
+
+// The learner's start-up lines: the model, the batch layout, the mode and the addresses bound.
+void LogListening(const proto::RunConfig& config, const rl::TrainingCore& core,
+                  const LearnerServer& server, spdlog::logger& log) {
+  const proto::LearnerConfig& l = config.learner();
+  const bool sync = l.max_policy_lag() == 0;
+  log.info("model: {}, {} parameters; {} env slots x {} steps per update; {} mode{}",
+           nn::DescribeArchitecture(core.spec()), core.net().num_params(), config.train().num_envs(),
+           config.train().steps_per_env(), sync ? "synchronous" : "asynchronous",
+           sync ? "" : absl::StrCat(" (max policy lag ", l.max_policy_lag(), ")"));
+  log.info("listening: trajectories {} (port {}), weights {} (port {}), control {} (port {}){}",
+           l.trajectory_bind(), server.trajectory_port(), l.weights_bind(), server.weights_port(),
+           l.control_bind(), server.control_port(),
+           l.control_local_bind().empty()
+               ? std::string()
+               : absl::StrCat(", local control ", l.control_local_bind(), " (no CURVE)"));
+}
+
+// The batch assembly of the mode the config asks for.
+std::unique_ptr<BatchAssembler> MakeAssembler(const proto::RunConfig& config) {
+  const int steps = config.learner().chunk_steps();
+  if (config.learner().max_policy_lag() == 0) {
+    return std::make_unique<SyncAssembler>(steps, config.train().steps_per_env() / steps);
+  }
+  return std::make_unique<LaggedAssembler>(
+      steps, static_cast<int64_t>(config.train().num_envs()) * config.train().steps_per_env());
+}
+
+// The service's columns of an update's metrics row.
+ServiceRow MakeServiceRow(const AssembledBatch& batch, double wait_s, int64_t batches_restarted,
+                          LearnerState* state) {
+  ServiceRow row;
+  row.SetLags(batch.lags);
+  row.envs_in_batch = batch.batch.num_envs;
+  row.wait_s = wait_s;
+  row.batches_restarted = static_cast<double>(batches_restarted);
+  std::lock_guard<std::mutex> lock(state->mu);
+  row.actors_alive = state->registry.alive_count();
+  for (int r = 0; r < service::kNumRejects; ++r) row.dropped[r] = static_cast<double>(state->rejected[r]);
+  return row;
+}
+
+// Moves the events waiting for the training thread into *out (waiting at most kEventWait for
+// one). Asynchronous mode takes chunks only until `pooled` (steps already held) reaches `target`:
+// the rest stays queued, so the network thread's bounded queue (and the transport behind it)
+// pushes back on the actors.
+void TakeEvents(LearnerState* state, bool sync, int64_t pooled, int64_t target,
+                std::vector<LearnerEvent>* out) {
+  out->clear();
+  std::unique_lock<std::mutex> lock(state->mu);
+  state->events_cv.wait_for(lock, kEventWait, [&] { return !state->events.empty(); });
+  while (!state->events.empty()) {
+    LearnerEvent& next = state->events.front();
+    if (!sync && next.kind == LearnerEvent::kChunk) {
+      if (pooled >= target) break;
+      pooled += static_cast<int64_t>(next.chunk.num_steps()) * next.chunk.num_envs();
+    }
+    out->push_back(std::move(next));
+    state->events.pop_front();
+  }
 }
 
 class Learner {
@@ -94,17 +145,10 @@ class Learner {
                std::chrono::milliseconds(static_cast<int64_t>(
                    config.learner().heartbeat_interval_s() * 1000 *
                    config.learner().heartbeat_liveness()))),
-        sync_(config.learner().max_policy_lag() == 0) {
-    const int steps = config.learner().chunk_steps();
-    if (sync_) {
-      auto sync = std::make_unique<SyncAssembler>(steps, config.train().steps_per_env() / steps);
-      sync_assembler_ = sync.get();
-      assembler_ = std::move(sync);
-    } else {
-      assembler_ = std::make_unique<LaggedAssembler>(
-          steps, static_cast<int64_t>(config.train().num_envs()) * config.train().steps_per_env());
-    }
-  }
+        sync_(config.learner().max_policy_lag() == 0),
+        assembler_(MakeAssembler(config)),
+        sync_assembler_(dynamic_cast<SyncAssembler*>(assembler_.get())),
+        reporter_(config, options.run_dir, options.on_update, options.on_status, log_) {}
 
   absl::Status Start();
   absl::Status Run();
@@ -116,13 +160,12 @@ class Learner {
   const proto::TrainingCounters& counters() const { return core_->counters(); }
   void Publish(bool done);
   bool TryActivate();
+  // Sync: begins the batch again when it has received no chunk for learner.batch_timeout_s.
+  void MaybeRestartBatch();
   void HandleEvent(LearnerEvent& ev);
   absl::Status Train();
-  ServiceRow MakeServiceRow(double wait_s);
   absl::Status WriteCheckpoint();
-  void UpdateStatus();
-  void MaybeProgress();
-  absl::StatusOr<proto::CheckpointReply> LoadCheckpoint(int64_t version) const;
+  void Report();  // status and progress
   void CountDrop(service::Reject r) {
     std::lock_guard<std::mutex> lock(state_.mu);
     state_.CountReject(r);
@@ -142,25 +185,16 @@ class Learner {
   SyncAssembler* sync_assembler_ = nullptr;  // assembler_ in synchronous mode
   int64_t batch_id_ = 0;                      // sync: the batch being (or last) collected
   AssembledBatch assembled_;
-  rl::MetricsFile metrics_;
+  LearnerReporter reporter_;
 
   Clock::time_point start_ = Clock::now();
   Clock::time_point batch_start_ = Clock::now();
   Clock::time_point last_chunk_ = Clock::now();  // sync: the batch's last accepted chunk (or start)
   int64_t batches_restarted_ = 0;
-  Clock::time_point last_progress_ = Clock::now();
-  int64_t progress_steps_ = 0;
-  double steps_per_s_ = 0;
   int64_t steps_accepted_ = 0;  // env steps in chunks taken into batches
-  std::vector<int64_t> kept_checkpoints_;  // store_.List() after the last save (or at start)
-  std::string last_checkpoint_path_;
-  std::optional<rl::MetricsRow> last_row_;  // the last update's (for the progress line and status)
-  ServiceRow last_service_row_;
-  Clock::time_point last_status_hook_;      // the last on_status call
 };
 
 absl::Status Learner::Start() {
-  const proto::TrainConfig& train = config_.train();
   absl::StatusOr<proto::ModelSpec> spec = nn::MakeModelSpec(config_.model());
   if (!spec.ok()) return spec.status();
   if (absl::StatusOr<sim::SimParams> p = sim::SimParams::FromProto(config_.sim()); !p.ok()) {
@@ -169,7 +203,6 @@ absl::Status Learner::Start() {
   absl::StatusOr<rl::RunStart> start =
       rl::StartRun(config_, *spec, options_.run_dir, store_, options_.resume);
   if (!start.ok()) return start.status();
-  kept_checkpoints_ = store_.List();
   run_lock_ = std::move(start->lock);
   // The actors own the action-noise streams: the checkpoint's copies are their initial states
   // (so that avdrl-train can resume a learner's run).
@@ -179,7 +212,9 @@ absl::Status Learner::Start() {
   core_ = *std::move(core);
   if (start->resumed) {
     core_->MarkCheckpointed();
-    last_checkpoint_path_ = store_.LatestPath();
+    reporter_.OnCheckpoint(store_.LatestPath(), core_->last_checkpoint_version(), store_.List());
+  } else {
+    reporter_.OnCheckpoint("", -1, store_.List());
   }
 
   {
@@ -193,11 +228,11 @@ absl::Status Learner::Start() {
   Publish(false);
 
   ServerOptions so = ServerOptions::FromConfig(config_.learner());
-  so.load_checkpoint = [this](int64_t version) { return LoadCheckpoint(version); };
+  so.load_checkpoint = [this](int64_t version) { return LoadCheckpoint(store_, version); };
   server_ = std::make_unique<LearnerServer>(std::move(transport_), &state_, so);
   // The first status reply already names the run (launchers check the run dir of the learner
   // answering on their ports).
-  UpdateStatus();
+  reporter_.UpdateStatus(&state_, counters(), Done());
   if (absl::Status s = server_->Start(); !s.ok()) return s;
   // Nothing in the run dir is written before the lock and the binds succeed: a learner that
   // cannot bind (another one holds the ports) leaves a live run's files alone.
@@ -210,43 +245,14 @@ absl::Status Learner::Start() {
   }
   if (absl::Status s = rl::CommitRunStart(config_, options_.run_dir, store_, &*start); !s.ok()) return s;
   if (start->resumed) rl::LogResume(*start, counters(), *log_);
-  const std::string metrics_path = absl::StrCat(options_.run_dir, "/", kMetricsName);
-  const bool append = options_.resume && std::filesystem::exists(metrics_path);
-  if (absl::Status s = metrics_.Open(metrics_path, LearnerMetricsColumns(), append); !s.ok()) return s;
+  const bool append =
+      options_.resume && std::filesystem::exists(absl::StrCat(options_.run_dir, "/", kMetricsName));
+  if (absl::Status s = reporter_.OpenMetrics(append); !s.ok()) return s;
   if (options_.on_bound) {
     options_.on_bound(server_->trajectory_port(), server_->weights_port(), server_->control_port());
   }
-  log_->info("model: {}, {} parameters; {} env slots x {} steps per update; {} mode{}",
-             nn::DescribeArchitecture(core_->spec()), core_->net().num_params(), train.num_envs(),
-             train.steps_per_env(), sync_ ? "synchronous" : "asynchronous",
-             sync_ ? "" : absl::StrCat(" (max policy lag ", config_.learner().max_policy_lag(), ")"));
-  log_->info("listening: trajectories {} (port {}), weights {} (port {}), control {} (port {}){}",
-             config_.learner().trajectory_bind(), server_->trajectory_port(),
-             config_.learner().weights_bind(), server_->weights_port(),
-             config_.learner().control_bind(), server_->control_port(),
-             config_.learner().control_local_bind().empty()
-                 ? std::string()
-                 : absl::StrCat(", local control ", config_.learner().control_local_bind(),
-                                " (no CURVE)"));
+  LogListening(config_, *core_, *server_, *log_);
   return absl::OkStatus();
-}
-
-absl::StatusOr<proto::CheckpointReply> Learner::LoadCheckpoint(int64_t version) const {
-  const std::string path = version < 0 ? store_.LatestPath() : store_.NumberedPath(version);
-  absl::StatusOr<proto::Checkpoint> ckpt = rl::ReadCheckpoint(path);
-  if (!ckpt.ok()) {
-    if (version >= 0 && ckpt.status().code() == absl::StatusCode::kNotFound) {
-      std::vector<std::string> kept;
-      for (int64_t v : store_.List()) kept.push_back(std::to_string(v));
-      return absl::NotFoundError(absl::StrCat("no checkpoint of version ", version,
-                                              " (kept: ", absl::StrJoin(kept, ", "), ")"));
-    }
-    return ckpt.status();
-  }
-  proto::CheckpointReply reply;
-  reply.set_path(path);
-  *reply.mutable_checkpoint() = std::move(*ckpt);
-  return reply;
 }
 
 void Learner::Publish(bool done) {
@@ -294,6 +300,19 @@ bool Learner::TryActivate() {
   return true;
 }
 
+void Learner::MaybeRestartBatch() {
+  if (!sync_assembler_->active() || assembler_->Complete() ||
+      Seconds(last_chunk_, Clock::now()) <= config_.learner().batch_timeout_s()) {
+    return;
+  }
+  const int64_t stalled = batch_id_;
+  if (!TryActivate()) return;
+  ++batches_restarted_;
+  log_->warn("batch {} received no chunk for {:.1f} s (a chunk lost or rejected): begun again as batch {} "
+             "of version {}; the run differs from avdrl-train's from here",
+             stalled, config_.learner().batch_timeout_s(), batch_id_, counters().policy_version());
+}
+
 void Learner::HandleEvent(LearnerEvent& ev) {
   switch (ev.kind) {
     case LearnerEvent::kActorJoined:
@@ -321,25 +340,6 @@ void Learner::HandleEvent(LearnerEvent& ev) {
   }
 }
 
-ServiceRow Learner::MakeServiceRow(double wait_s) {
-  ServiceRow row;
-  const std::vector<int64_t>& lags = assembled_.lags;
-  if (!lags.empty()) {
-    double sum = 0;
-    for (int64_t l : lags) sum += static_cast<double>(l);
-    row.lag_min = static_cast<double>(*std::min_element(lags.begin(), lags.end()));
-    row.lag_max = static_cast<double>(*std::max_element(lags.begin(), lags.end()));
-    row.lag_mean = sum / static_cast<double>(lags.size());
-  }
-  row.envs_in_batch = assembled_.batch.num_envs;
-  row.wait_s = wait_s;
-  row.batches_restarted = static_cast<double>(batches_restarted_);
-  std::lock_guard<std::mutex> lock(state_.mu);
-  row.actors_alive = state_.registry.alive_count();
-  for (int r = 0; r < service::kNumRejects; ++r) row.dropped[r] = static_cast<double>(state_.rejected[r]);
-  return row;
-}
-
 absl::Status Learner::Train() {
   const auto t0 = Clock::now();
   const double wait_s = Seconds(batch_start_, t0);
@@ -358,18 +358,7 @@ absl::Status Learner::Train() {
                counters().imitation_env_steps());
   }
   step.row.SetTiming(wait_s, Seconds(t0, t1), Seconds(start_, t1), assembled_.batch.size());
-  std::vector<double> values = step.row.Values();
-  last_row_ = step.row;
-  last_service_row_ = MakeServiceRow(wait_s);
-  const std::vector<double> service_values = last_service_row_.Values();
-  values.insert(values.end(), service_values.begin(), service_values.end());
-  if (absl::Status s = metrics_.Write(values); !s.ok()) return s;
-  if (options_.on_update) {
-    std::map<std::string, double> named;
-    const std::vector<std::string>& cols = LearnerMetricsColumns();
-    for (size_t i = 0; i < cols.size(); ++i) named[cols[i]] = values[i];
-    options_.on_update(named);
-  }
+  if (absl::Status s = reporter_.OnUpdate(step.row, MakeServiceRow(assembled_, wait_s, batches_restarted_, &state_)); !s.ok()) return s;
   if (core_->CheckpointDue()) {
     if (absl::Status s = WriteCheckpoint(); !s.ok()) return s;
   }
@@ -379,88 +368,20 @@ absl::Status Learner::Train() {
 
 absl::Status Learner::WriteCheckpoint() {
   if (absl::Status s = core_->SaveCheckpoint(); !s.ok()) return s;
-  last_checkpoint_path_ = store_.NumberedPath(core_->last_checkpoint_version());
-  kept_checkpoints_ = store_.List();
-  log_->info("checkpoint {}", last_checkpoint_path_);
+  const std::string path = store_.NumberedPath(core_->last_checkpoint_version());
+  reporter_.OnCheckpoint(path, core_->last_checkpoint_version(), store_.List());
+  log_->info("checkpoint {}", path);
   return absl::OkStatus();
 }
 
-void Learner::UpdateStatus() {
-  std::unique_lock<std::mutex> lock(state_.mu);
-  proto::Status& s = state_.status;
-  s.set_phase(counters().phase());
-  s.set_version(counters().policy_version());
-  s.set_env_steps(counters().env_steps() + counters().imitation_env_steps());
-  s.set_target_env_steps(config_.train().total_env_steps() + config_.train().imitation_env_steps());
-  s.set_steps_per_s(steps_per_s_);
-  s.set_last_checkpoint(last_checkpoint_path_);
-  s.set_last_checkpoint_version(core_->last_checkpoint_version());
-  s.mutable_checkpoint_versions()->Assign(kept_checkpoints_.begin(), kept_checkpoints_.end());
-  s.set_uptime_s(Seconds(start_, Clock::now()));
-  s.set_run_dir(options_.run_dir);
-  s.set_done(Done());
-  // The training episodes of the last update (unset until one has finished).
-  const double ret = last_row_.has_value() ? last_row_->ep_return_mean100 : kNaN;
-  const double crash = last_row_.has_value() ? last_row_->crash_rate100 : kNaN;
-  if (std::isfinite(ret)) {
-    s.set_ep_return_mean100(ret);
-  } else {
-    s.clear_ep_return_mean100();
-  }
-  if (std::isfinite(crash)) {
-    s.set_crash_rate100(crash);
-  } else {
-    s.clear_crash_rate100();
-  }
-  s.set_episodes(counters().episodes());
-  const auto now = Clock::now();
-  if (options_.on_status && (now - last_status_hook_ >= kStatusHookInterval || Done())) {
-    last_status_hook_ = now;
-    proto::Status snapshot;
-    FillStatus(state_, now, &snapshot);
-    lock.unlock();
-    options_.on_status(snapshot);
-  }
-}
-
-void Learner::MaybeProgress() {
-  const auto now = Clock::now();
-  const double dt = Seconds(last_progress_, now);
-  if (dt < config_.learner().progress_interval_s()) return;
-  // Steps in batches trained on, plus the chunks waiting, per second.
-  const int64_t seen = steps_accepted_ + assembler_->PendingSteps();
-  steps_per_s_ = static_cast<double>(seen - progress_steps_) / dt;
-  progress_steps_ = seen;
-  last_progress_ = now;
-  const int64_t done = counters().env_steps() + counters().imitation_env_steps();
-  const int64_t target = config_.train().total_env_steps() + config_.train().imitation_env_steps();
-  const double eta = steps_per_s_ > 0 ? static_cast<double>(target - done) / steps_per_s_ : kNaN;
+void Learner::Report() {
+  reporter_.UpdateStatus(&state_, counters(), Done());
   int alive;
   {
     std::lock_guard<std::mutex> lock(state_.mu);
     alive = state_.registry.alive_count();
   }
-  // The last update's losses, in avdrl-train's format (common/rl/trainer.cc): PPO's or the
-  // imitation stage's, whichever the last update was; nothing before the first update.
-  std::string losses;
-  if (last_row_.has_value() && last_row_->phase == static_cast<double>(proto::PHASE_PPO)) {
-    const rl::MetricsRow& r = *last_row_;
-    losses = absl::StrFormat(" | pg %.4f vf %.4f ent %.3f kl %.4f clip %.3f ev %.3f", r.policy_loss,
-                             r.value_loss, r.entropy, r.approx_kl, r.clip_fraction,
-                             r.explained_variance);
-  } else if (last_row_.has_value()) {
-    losses = absl::StrFormat(" | action mse %.5f value mse %.5f", last_row_->action_mse,
-                             last_row_->value_mse);
-  }
-  const ServiceRow& sr = last_service_row_;
-  log_->info(
-      "[{}] v{} | steps {}/{} ({:.1f}%) | {:.0f} steps/s | ETA {} | return100 {:.2f} crash {:.2f}{} | "
-      "lag {}/{:.1f}/{} | actors {}",
-      PhaseName(counters().phase()), counters().policy_version(), done, target,
-      100.0 * done / std::max<int64_t>(target, 1), steps_per_s_,
-      std::isnan(eta) ? std::string("-") : absl::StrFormat("%.0f s", eta),
-      core_->window().MeanReturn(), core_->window().CrashRate(), losses,
-      rl::FormatMetricValue(sr.lag_min), sr.lag_mean, rl::FormatMetricValue(sr.lag_max), alive);
+  reporter_.MaybeProgress(counters(), core_->window(), steps_accepted_ + assembler_->PendingSteps(), alive);
 }
 
 absl::Status Learner::Run() {
@@ -469,35 +390,10 @@ absl::Status Learner::Run() {
   const int64_t target =
       static_cast<int64_t>(config_.train().num_envs()) * config_.train().steps_per_env();
   while (!Done() && !StopRequested()) {
-    events.clear();
-    {
-      std::unique_lock<std::mutex> lock(state_.mu);
-      state_.events_cv.wait_for(lock, kEventWait, [&] { return !state_.events.empty(); });
-      // Asynchronous mode holds at most one batch of chunks here; the rest stays queued, so
-      // the network thread's bounded queue (and the sockets behind it) push back on the actors.
-      int64_t pooled = assembler_->PendingSteps();
-      while (!state_.events.empty()) {
-        LearnerEvent& next = state_.events.front();
-        if (!sync_ && next.kind == LearnerEvent::kChunk) {
-          if (pooled >= target) break;
-          pooled += static_cast<int64_t>(next.chunk.num_steps()) * next.chunk.num_envs();
-        }
-        events.push_back(std::move(next));
-        state_.events.pop_front();
-      }
-    }
+    TakeEvents(&state_, sync_, assembler_->PendingSteps(), target, &events);
     for (LearnerEvent& ev : events) HandleEvent(ev);
     if (sync_ && !sync_assembler_->active()) TryActivate();
-    if (sync_ && sync_assembler_->active() && !assembler_->Complete() &&
-        Seconds(last_chunk_, Clock::now()) > config_.learner().batch_timeout_s()) {
-      const int64_t stalled = batch_id_;
-      if (TryActivate()) {
-        ++batches_restarted_;
-        log_->warn("batch {} received no chunk for {:.1f} s (a chunk lost or rejected): begun again as "
-                   "batch {} of version {}; the run differs from avdrl-train's from here",
-                   stalled, config_.learner().batch_timeout_s(), batch_id_, counters().policy_version());
-      }
-    }
+    if (sync_) MaybeRestartBatch();
     if (assembler_->Complete()) {
       if (absl::Status s = Train(); !s.ok()) return s;
       if (Done()) break;
@@ -511,13 +407,12 @@ absl::Status Learner::Run() {
       log_->info("checkpoint requested (signal)");
       if (absl::Status s = WriteCheckpoint(); !s.ok()) return s;
     }
-    UpdateStatus();
-    MaybeProgress();
+    Report();
   }
   if (core_->HasUnsavedUpdates()) {
     if (absl::Status s = WriteCheckpoint(); !s.ok()) return s;
   }
-  UpdateStatus();
+  reporter_.UpdateStatus(&state_, counters(), Done());
   rl::LogEnd(StopRequested(), counters(), Seconds(start_, Clock::now()), *log_);
   if (Done()) {
     Publish(true);  // tells the actors to exit
@@ -531,15 +426,6 @@ void Learner::Shutdown() {
 }
 
 }  // namespace
-
-const std::vector<std::string>& LearnerMetricsColumns() {
-  static const std::vector<std::string> cols = [] {
-    std::vector<std::string> c = rl::MetricsColumns();
-    for (const std::string& s : ServiceColumns()) c.push_back(s);
-    return c;
-  }();
-  return cols;
-}
 
 absl::Status ValidateServiceConfig(const proto::RunConfig& config) {
   const proto::LearnerConfig& l = config.learner();

@@ -64,8 +64,7 @@ absl::Status RunLearner(const proto::RunConfig& config, const LearnerOptions& op
                         std::unique_ptr<service::LearnerTransport> transport,
                         const std::shared_ptr<spdlog::logger>& log);
 
-// The metrics.csv header of the learner: avdrl-train's columns, then the service's.
-const std::vector<std::string>& LearnerMetricsColumns();
+// The metrics.csv header of the learner (LearnerMetricsColumns) is in learner/learner_report.h.
 
 }  // namespace avdrl::learner
 

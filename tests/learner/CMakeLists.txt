@@ -4,3 +4,4 @@ avdrl_add_test(learner_service_config_test SOURCES service_config_test.cc DEPS a
 avdrl_add_test(learner_server_memory_test SOURCES learner_server_memory_test.cc DEPS avdrl_learner)
 avdrl_add_test(learner_start_test SOURCES learner_start_test.cc DEPS avdrl_learner)
 avdrl_add_test(learner_batch_assembler_test SOURCES batch_assembler_test.cc DEPS avdrl_learner)
+avdrl_add_test(learner_report_test SOURCES learner_report_test.cc DEPS avdrl_learner)

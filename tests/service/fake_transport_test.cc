@@ -152,10 +152,14 @@ TEST_F(FakeTransportTest, LostDuplicatedReorderedAndCorruptedChunksNeverStopTheR
   EXPECT_EQ(c.counters().env_steps(), 1536);
   EXPECT_EQ(c.counters().updates(), 12);  // every batch trained once: 1536 / (4 x 32)
   for (float p : c.parameters()) ASSERT_TRUE(std::isfinite(p));
-  if (n.duplicated > 0) EXPECT_GT(LastMetric("faulty", "dropped_duplicate"), 0);
+  if (n.duplicated > 0) {
+    EXPECT_GT(LastMetric("faulty", "dropped_duplicate"), 0);
+  }
   // A lost chunk leaves its batch incomplete until it is begun again. (A corrupted one may still
   // decode to a valid chunk: integrity on the wire is TCP's; the learner checks shapes and values.)
-  if (n.dropped > 0) EXPECT_GT(LastMetric("faulty", "batches_restarted"), 0);
+  if (n.dropped > 0) {
+    EXPECT_GT(LastMetric("faulty", "batches_restarted"), 0);
+  }
   // Every chunk that arrived was counted: accepted into a batch, or rejected with a reason.
   double rejected = 0;
   for (const char* r : {"dropped_parse", "dropped_shape", "dropped_duplicate", "dropped_stale",

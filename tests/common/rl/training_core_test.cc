@@ -198,7 +198,9 @@ TEST(TrainingCoreTest, TheImitationStageEndsInItsLastUpdateAndPpoStartsFresh) {
   EXPECT_EQ((*core)->counters().env_steps(), 0);
   EXPECT_EQ((*core)->state().adam.step(), 0);
   EXPECT_EQ((*core)->window().size(), 0u);
-  if (first.episodes.size() + second.episodes.size() > 0) EXPECT_FALSE(std::isnan(r2.row.ep_return_mean100));
+  if (first.episodes.size() + second.episodes.size() > 0) {
+    EXPECT_FALSE(std::isnan(r2.row.ep_return_mean100));
+  }
 
   // A state saved in the imitation phase with its steps done (as older versions wrote at the last
   // imitation update) starts in PPO.
