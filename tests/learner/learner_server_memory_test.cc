@@ -58,7 +58,7 @@ class LearnerServerMemoryTest : public ::testing::Test {
       ++served_;
       return r;
     };
-    server_ = std::make_unique<LearnerServer>(service::NewZmqLearnerTransport(t), state_.get(), o);
+    server_ = std::make_unique<LearnerServer>(service::NewZmqLearnerTransport(t, &ctx_), state_.get(), o);
     ASSERT_TRUE(server_->Start().ok());
   }
   void TearDown() override { server_->Stop(); }

@@ -35,7 +35,7 @@ class LearnerServerTest : public ::testing::Test {
     service::LearnerTransportOptions t;
     t.trajectory_bind = t.weights_bind = t.control_bind = "tcp://127.0.0.1:*";
     t.max_message_bytes = 1 << 20;
-    server_ = std::make_unique<LearnerServer>(service::NewZmqLearnerTransport(t), state_.get(), o);
+    server_ = std::make_unique<LearnerServer>(service::NewZmqLearnerTransport(t, &ctx_), state_.get(), o);
     ASSERT_TRUE(server_->Start().ok());
     client_ = std::make_unique<service::ControlClient>(
         &ctx_, "tcp://127.0.0.1:" + std::to_string(server_->control_port()));
