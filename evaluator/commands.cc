@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <optional>
 #include <map>
 #include <set>
 #include <thread>
@@ -654,6 +655,34 @@ absl::Status ExplainCommand(const ExplainCommandOptions& o, std::ostream* out) {
   if (!summary.ok()) return summary.status();
   spdlog::info("report: {}", Path(o.out_dir, kReportFileName));
   return MissingLaneChanges(explainer);
+}
+
+absl::Status StudyCommand(const StudyCommandOptions& o, std::ostream* out) {
+  if (o.run_dirs.empty()) return absl::InvalidArgumentError("study needs run folders named <model>-s<seed>");
+  if (o.out_dir.empty()) return absl::InvalidArgumentError("--out is required");
+  std::vector<RunResult> runs;
+  for (const std::string& d : o.run_dirs) {
+    absl::StatusOr<RunResult> r = LoadRunResult(d);
+    if (!r.ok()) return r.status();
+    // The folder's name is the run's name in a study (its label may be anything).
+    r->label = std::filesystem::path(d).lexically_normal().filename().string();
+    if (r->label.empty()) r->label = std::filesystem::path(d).lexically_normal().parent_path().filename().string();
+    runs.push_back(std::move(*r));
+  }
+  absl::StatusOr<std::vector<StudyModel>> models = GroupBySeed(std::move(runs));
+  if (!models.ok()) return models.status();
+  std::optional<RunResult> idm;
+  if (!o.idm_dir.empty()) {
+    absl::StatusOr<RunResult> r = LoadRunResult(o.idm_dir);
+    if (!r.ok()) return r.status();
+    idm = std::move(*r);
+  }
+  FigureRenderer renderer(o.gnuplot);
+  std::string table;
+  if (absl::Status st = WriteStudy(*models, idm, o.out_dir, o.study, &renderer, &table); !st.ok()) return st;
+  if (out != nullptr) *out << table;
+  spdlog::info("report: {}", Path(o.out_dir, kReportFileName));
+  return absl::OkStatus();
 }
 
 absl::Status CompareCommand(const CompareCommandOptions& o, std::ostream* out) {

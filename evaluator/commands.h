@@ -14,6 +14,7 @@
 #include "absl/status/status.h"
 #include "evaluator/checkpoint_source.h"
 #include "evaluator/compare.h"
+#include "evaluator/study.h"
 #include "evaluator/explain.h"
 #include "evaluator/metrics.h"
 
@@ -126,6 +127,16 @@ struct CompareCommandOptions {
   std::string gnuplot;
 };
 absl::Status CompareCommand(const CompareCommandOptions& options, std::ostream* out);
+
+// `study`: run folders named <model>-s<seed> (evaluator/study.h), the first model the reference.
+struct StudyCommandOptions {
+  std::vector<std::string> run_dirs;
+  std::string idm_dir;  // optional: the scripted IDM ego on the same episodes
+  std::string out_dir;
+  StudyOptions study;
+  std::string gnuplot;
+};
+absl::Status StudyCommand(const StudyCommandOptions& options, std::ostream* out);
 
 // Parses "EPISODE:STEP" (a lane change to plot). InvalidArgument naming the text otherwise.
 absl::StatusOr<std::pair<int, int>> ParseLaneChangeRef(const std::string& text);

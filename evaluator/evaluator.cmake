@@ -20,6 +20,7 @@ avdrl_add_library(avdrl_evaluator
     progress.cc
     replay.cc
     stats.cc
+    study.cc
     trace_io.cc
   PUBLIC_DEPS
     avdrl_causal

@@ -6,6 +6,7 @@
 //   avdrl-evaluator run --policy idm|random [--sim-config SIM.pbtxt] --out DIR [...]
 //   avdrl-evaluator explain --trace DIR|FILE --out DIR
 //   avdrl-evaluator compare DIR1 DIR2 ... --out DIR
+//   avdrl-evaluator study MODEL-s0 MODEL-s1 ... [--idm DIR] --out DIR
 //   avdrl-evaluator trace-csv --trace DIR|FILE --out FILE.csv
 //   avdrl-evaluator causal (--data X.csv | --corr R.csv --n N [--names A,B,...]) --out DIR
 //   avdrl-evaluator causal --temporal --series X.csv --window W --out DIR
@@ -196,6 +197,24 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--ttc-cap-s", compare.compare.ttc_cap_s, "cap on the minimum TTC")
       ->capture_default_str()->check(CLI::PositiveNumber);
   compare_cmd->add_option("--gnuplot", compare.gnuplot, "gnuplot executable");
+
+  // study
+  ev::StudyCommandOptions study;
+  CLI::App* study_cmd = app.add_subcommand(
+      "study", "several models on several seeds each: means over seeds with intervals, differences to the first "
+               "model by Welch's test over seeds, Figure 6 with the seed means (docs/evaluator.md, \"Studies\")");
+  study_cmd->add_option("runs", study.run_dirs,
+                        "evaluation folders named <model>-s<seed> (the first model is the reference)")
+      ->required();
+  study_cmd->add_option("--idm", study.idm_dir, "the scripted IDM ego's evaluation folder (same episodes)");
+  study_cmd->add_option("--out", study.out_dir, "output folder")->required();
+  study_cmd->add_option("--ttc-cap-s", study.study.ttc_cap_s, "cap on the minimum TTC")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  study_cmd->add_option("--bootstrap-replicates", study.study.bootstrap_replicates,
+                        "draws of the hierarchical bootstrap (rates and ratios)")
+      ->capture_default_str()->check(CLI::Range(100, 1000000));
+  study_cmd->add_option("--bootstrap-seed", study.study.bootstrap_seed, "its random seed")->capture_default_str();
+  study_cmd->add_option("--gnuplot", study.gnuplot, "gnuplot executable");
 
   // curves
   ev::CurvesOptions curves;
@@ -402,6 +421,7 @@ int main(int argc, char** argv) {
     return Report(ev::ExplainCommand(explain, &std::cout));
   }
   if (*compare_cmd) return Report(ev::CompareCommand(compare, &std::cout));
+  if (*study_cmd) return Report(ev::StudyCommand(study, &std::cout));
   if (*curves_cmd) {
     curves.watch = Ms(curves_watch_s);
     curves.stop = &g_stop;

@@ -2,7 +2,7 @@
 # episodes, fake learner sockets on 127.0.0.1; no test needs gnuplot except gnuplot_test, which
 # skips itself when gnuplot is not installed. The causal command's file forms need Graphviz (`dot`,
 # as common/causal's tests); the trace form's tests check the .dot fallback without it.
-foreach(t stats lane_change metrics trace_io checkpoint_source episode_runner explain commands gnuplot curves
+foreach(t stats study lane_change metrics trace_io checkpoint_source episode_runner explain commands gnuplot curves
           causality causal_subcommand intervene replay)
   avdrl_add_test(evaluator_${t}_test SOURCES ${t}_test.cc DEPS avdrl_evaluator LABELS evaluator)
 endforeach()
