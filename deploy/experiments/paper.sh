@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
 # Reproduces the paper's study end to end on this machine with the distributed service:
-#   1. for each seed s: the baseline MLP trained with PPO (preset paper_baseline), 3M env steps,
+#   1. for each seed s (5 by default): the baseline MLP trained with PPO (preset paper_baseline), 3M env steps,
 #      then the 1-, 2- and 4-head ego-attention models (preset paper), each pre-trained by imitation
 #      of the seed's trained baseline, then PPO, 3M env steps; run dirs OUT/<model>-s<seed>;
 #   2. every final model, and the scripted IDM ego, on the same 100 fixed-seed evaluation episodes,
 #      and the competence check (OUT/competence.csv: every model against the IDM ego);
-#   3. Figure 6, attention traces and explainability (Figures 7, 8) and the causal analyses
-#      (Figures 9, 10) of the seed-0 2-head model, and its ICD edges at the ego tested by
-#      intervention (avdrl-evaluator intervene); the reward-over-training figure (Figure 5);
+#   3. the study over seeds (avdrl-evaluator study: means over seeds with intervals, each
+#      attention model against the baseline by Welch's test over seeds, Figure 6 with the seed
+#      means and the IDM row: OUT/study), Figure 5 as the mean return over training with a band
+#      over seeds per model (avdrl-evaluator curves: OUT/curves); Figure 6 of the seed-0 models
+#      (OUT/compare); explainability (Figures 7, 8: every evaluation folder's explain/) and the
+#      causal analyses (Figures 9, 10) of the 2-head model on every seed (OUT/causal_seeds/s<seed>,
+#      heads 1 and 2), the seed-0 model's ICD edges at the ego tested by intervention;
 #   4. the report folder (--report, default OUT/report): every figure with its CSV, the final
 #      checkpoints (<model>-s<seed>.pb), the configs, and numbers.md
 #      (deploy/experiments/paper_numbers.py), which is what docs/reproduction.md quotes.
@@ -16,7 +20,7 @@
 # (paper_sb3, paper_sb3_baseline: Stable-Baselines3's PPO defaults) instead of the tuned ones.
 #
 #   deploy/experiments/paper.sh [--out runs/paper] [--steps 3000000] [--imitation-steps 200000]
-#                               [--seeds 3] [--episodes 100] [--actors 2] [--report DIR] [--sb3]
+#                               [--seeds 5] [--episodes 100] [--actors 2] [--report DIR] [--sb3]
 #                               [--no-dagger]
 # --no-dagger: the attention models imitate with the expert driving (the first check-in's way)
 # instead of DAgger.
@@ -26,7 +30,7 @@ bin="$here/build/bin"
 out="$here/runs/paper"
 steps=3000000
 imitation_steps=200000
-seeds=3
+seeds=5
 episodes=100
 actors=2
 eval_seed=1000
@@ -45,7 +49,7 @@ while (($#)); do
     --report) report=$2; shift 2 ;;
     --sb3) suffix="_sb3"; shift ;;
     --no-dagger) dagger=false; shift ;;
-    -h|--help) sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,26p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "paper.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -157,6 +161,35 @@ idm_distance=$(mean_of "$out/eval/idm/episodes.csv" distance_m)
 log "competence (IDM ego: return $idm_return, distance $idm_distance m): $(grep -c ',yes$' "$out/competence.csv") of ${#trained[@]} models"
 column -s, -t <"$out/competence.csv" >&2 || true
 
+# The study over seeds (the seed is the unit of evidence) and Figure 5 with a band over seeds.
+if [ ! -f "$out/study/index.html" ] || [ "$out/competence.csv" -nt "$out/study/index.html" ]; then
+  log "study: ${#trained[@]} models x seeds, statistics over seeds"
+  study_runs=()
+  for m in baseline attention1 attention2 attention4; do
+    for s in $(seq 0 $((seeds - 1))); do study_runs+=("$out/eval/$m-s$s"); done
+  done
+  "$bin/avdrl-evaluator" study "${study_runs[@]}" --idm "$out/eval/idm" --out "$out/study" \
+    >"$out/study.md" 2>"$out/study.log"
+fi
+if [ ! -f "$out/curves/index.html" ] || [ "$out/competence.csv" -nt "$out/curves/index.html" ]; then
+  log "curves: Figure 5, mean and band over seeds"
+  "$bin/avdrl-evaluator" curves "${trained[@]/#/$out/}" --out "$out/curves" >"$out/curves.log" 2>&1
+fi
+# Figures 9 and 10 of the 2-head model on every seed, heads 1 and 2 (which head attends to what
+# differs between seeds: docs/reproduction.md).
+if "$bin/avdrl-evaluator" causal --help >/dev/null 2>&1; then
+  for s in $(seq 0 $((seeds - 1))); do
+    for h in 1 2; do
+      d="$out/causal_seeds/s$s-h$h"
+      [ -f "$d/done" ] && continue
+      log "causal: attention2-s$s, head $h"
+      mkdir -p "$d"
+      "$bin/avdrl-evaluator" causal --trace "$out/eval/attention2-s$s" --head "$h" --out "$d" \
+        >"$d.log" 2>&1 && touch "$d/done"
+    done
+  done
+fi
+
 # Figure 6 and the analyses: the seed-0 models, with the IDM ego beside them.
 models=(baseline-s0 attention1-s0 attention2-s0 attention4-s0)
 if [ ! -f "$out/compare/index.html" ]; then
@@ -243,10 +276,25 @@ if [ -d "$out/eval/attention2-s0/intervene" ]; then
   cp -r "$out/eval/attention2-s0/intervene" "$report/interventions"
 fi
 cp "$out/competence.csv" "$report/competence.csv"
+if [ -d "$out/study" ]; then
+  for f in seed_means.csv seed_stats.csv seed_differences.csv fig6_seeds.png fig6_seeds_episodes.csv \
+           fig6_seeds_means.csv; do
+    [ -f "$out/study/$f" ] && cp "$out/study/$f" "$report/figures/$f"
+  done
+fi
+[ -d "$out/curves/figures" ] && cp "$out"/curves/figures/*.png "$report/figures/" 2>/dev/null || true
+for s in $(seq 0 $((seeds - 1))); do
+  cp "$out/eval/attention2-s$s/explain/head_summary.csv" "$report/figures/attention2-s${s}_head_summary.csv" 2>/dev/null || true
+  for h in 1 2; do
+    d="$out/causal_seeds/s$s-h$h"
+    [ -f "$d/causal_edges.csv" ] && cp "$d/causal_edges.csv" "$report/figures/causal_attention2-s$s-h${h}_edges.csv"
+    [ -f "$d/causal_summary.csv" ] && cp "$d/causal_summary.csv" "$report/figures/causal_attention2-s$s-h${h}_summary.csv"
+  done
+done
 for m in "${trained[@]}"; do
   cp "$out/$m/checkpoints/latest.pb" "$report/checkpoints/$m.pb"
   cp "$out/configs/$m.pbtxt" "$report/configs/$m.pbtxt"
 done
-python3 "$here/deploy/experiments/paper_numbers.py" "$out" "${models[@]}" >"$report/numbers.md"
+python3 "$here/deploy/experiments/paper_numbers.py" --seeds "$seeds" "$out" "${models[@]}" >"$report/numbers.md"
 
 log "all done: $out (figures in $out/figures, comparison in $out/compare, evaluations in $out/eval)"

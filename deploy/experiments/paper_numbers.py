@@ -3,7 +3,14 @@
 folder of deploy/experiments/paper.sh (training metrics, the comparison, the 2-head model's
 explainability and causal analyses). Standard library only.
 
-Usage: paper_numbers.py OUT_DIR [MODEL ...]   (default: baseline-s0 attention1-s0 attention2-s0 attention4-s0)
+Usage: paper_numbers.py [--seeds N] OUT_DIR [MODEL ...]
+  (models default: baseline-s0 attention1-s0 attention2-s0 attention4-s0; --seeds: the seeds paper.sh
+  trained, default 5)
+
+The output starts with one table of every final checkpoint (<model>-s<seed>, the order of the
+report's checkpoints folder) with the plain means of its evaluation episodes (episodes.csv, 100
+episodes from seed 1000), then the study over seeds (OUT/study), the head roles and the ICD
+edges of the 2-head model on every seed, and the seed-0 details.
 """
 import csv
 import math
@@ -191,11 +198,136 @@ def seeds(out):
     print()
 
 
+GROUPS = ['baseline', 'attention1', 'attention2', 'attention4']
+CHECKPOINT_COLUMNS = [('ttc_below_1s_ratio', 'TTC < 1 s ratio'), ('min_ttc_s', 'minimum TTC (s)'),
+                      ('mean_speed_mps', 'average speed (m/s)'), ('distance_m', 'distance travelled (m)'),
+                      ('crashed', 'crash rate'), ('offroad', 'off-road rate'), ('episode_return', 'return')]
+
+
+def checkpoints(out, n_seeds):
+    """The table every checkpoint file's re-evaluation is checked against: plain means of
+    episodes.csv (the minimum TTC uncapped, as episodes.csv has it)."""
+    print('| checkpoint | ' + ' | '.join(name for _, name in CHECKPOINT_COLUMNS) + ' |')
+    print('|' + '---|' * (len(CHECKPOINT_COLUMNS) + 1))
+    for g in GROUPS:
+        for seed in range(n_seeds):
+            m = f'{g}-s{seed}'
+            path = os.path.join(out, 'eval', m, 'episodes.csv')
+            if not os.path.exists(path):
+                continue
+            r = rows(path)
+            cells = []
+            for key, _ in CHECKPOINT_COLUMNS:
+                v = sum(num(x[key]) for x in r) / len(r)
+                cells.append(f'{v:.6g}')
+            print(f'| {m} | ' + ' | '.join(cells) + ' |')
+    print()
+    print('Plain means over the 100 evaluation episodes of each checkpoint (`avdrl-evaluator run --checkpoint '
+          'docs/reproduction/checkpoints/<checkpoint>.pb --episodes 100 --seed 1000`, mean actions); the minimum '
+          'TTC is the mean of episodes.csv\'s `min_ttc_s` as recorded (the evaluator\'s summaries cap it at '
+          '30 s).\n')
+
+
+def study(out):
+    path = os.path.join(out, 'study.md')
+    if not os.path.exists(path):
+        return
+    print('## The study over seeds (avdrl-evaluator study)\n')
+    print('Each model\'s seed means (each over the same 100 episodes), their mean over seeds and a 95% interval '
+          'over seeds: Student\'s t for means, a hierarchical bootstrap (seeds, then episodes; 10,000 draws) for '
+          'rates and ratios, which stays inside [0, 1]. Differences: each attention model minus the baseline, '
+          'Welch\'s t test over the seed means (p), the interval Welch\'s, or the bootstrap\'s for rates and '
+          'ratios. Minimum TTC capped at 30 s here.\n')
+    with open(path) as f:
+        print(f.read())
+    print()
+
+
+def head_roles(out, n_seeds):
+    """Which head attends to what, seed by seed (head labels are arbitrary: a role is a pattern)."""
+    found = [s for s in range(n_seeds)
+             if os.path.exists(os.path.join(out, 'eval', f'attention2-s{s}', 'explain', 'head_summary.csv'))]
+    if not found:
+        return
+    print('## 2-head model: head roles on every seed (explain/head_summary.csv)\n')
+    print('Share of each head\'s attention on the ego, the leader and the other slots, and the Pearson r of the '
+          'leader\'s attention with its distance. The "ego head" is the head with the larger share on the ego.\n')
+    print('| seed | head | ego | leader | left leader | right leader | followers | leader corr. with distance | role |')
+    print('|---|---|---|---|---|---|---|---|---|')
+    for s in found:
+        r = rows(os.path.join(out, 'eval', f'attention2-s{s}', 'explain', 'head_summary.csv'))
+        share = {(x['head'], x['slot_name']): num(x['share']) for x in r}
+        corr = {(x['head'], x['slot_name']): num(x['corr_distance']) for x in r}
+        ego_head = max(('1', '2'), key=lambda h: share[(h, 'ego')])
+        for h in ('1', '2'):
+            followers = sum(share[(h, k)] for k in ('follower', 'left_follower', 'right_follower'))
+            role = 'ego head' if h == ego_head else 'surroundings head'
+            print(f"| {s} | {h} | {share[(h, 'ego')]:.3f} | {share[(h, 'leader')]:.3f} | "
+                  f"{share[(h, 'left_leader')]:.3f} | {share[(h, 'right_leader')]:.3f} | {followers:.3f} | "
+                  f"{corr[(h, 'leader')]:.2f} | {role} |")
+    print()
+
+
+def icd_seeds(out, n_seeds):
+    """The ICD edges at the ego per subtype, on every seed, for the head the paper analyses (head 1)
+    and for the surroundings head (the head with the smaller ego share)."""
+    base = os.path.join(out, 'causal_seeds')
+    if not os.path.isdir(base):
+        return
+    print('## 2-head model: ICD edges at the ego on every seed (causal_seeds/s<seed>-h<head>)\n')
+    print('Spatial ICD per lane-change subtype; the edges that touch the ego, and in how many seeds each holds. '
+          '"head 1" is the paper\'s choice; "surroundings head" is, per seed, the head with the smaller share on '
+          'the ego (see the head roles above).\n')
+    for which in ('head 1', 'surroundings head'):
+        count = {}
+        outcomes = {}
+        seeds_done = 0
+        for s in range(n_seeds):
+            hs = os.path.join(out, 'eval', f'attention2-s{s}', 'explain', 'head_summary.csv')
+            h = '1'
+            if which != 'head 1' and os.path.exists(hs):
+                r = rows(hs)
+                ego = {x['head']: num(x['share']) for x in r if x['slot_name'] == 'ego'}
+                h = min(('1', '2'), key=lambda k: ego[k])
+            d = os.path.join(base, f's{s}-h{h}')
+            if not os.path.exists(os.path.join(d, 'causal_edges.csv')):
+                continue
+            seeds_done += 1
+            for x in rows(os.path.join(d, 'causal_summary.csv')):
+                outcomes.setdefault((x['analysis'], x['type_name']), []).append(
+                    f"s{s}: {x['outcome']} ({x['lane_changes']} lane changes)")
+            for x in rows(os.path.join(d, 'causal_edges.csv')):
+                if 'ego' not in (x['from'], x['to']):
+                    continue
+                other = x['to'] if x['from'] == 'ego' else x['from']
+                key = (x['analysis'], x['type_name'], other)
+                count.setdefault(key, []).append(s)
+        if not seeds_done:
+            continue
+        print(f'### {which} ({seeds_done} seeds)\n')
+        print('| analysis | subtype | ego adjacent to | seeds with the edge |')
+        print('|---|---|---|---|')
+        for (a, t, o), ss in sorted(count.items(), key=lambda kv: (kv[0][0], kv[0][1], -len(kv[1]))):
+            print(f"| {a} | {t} | {o} | {len(ss)} of {seeds_done} ({', '.join(f's{x}' for x in ss)}) |")
+        print()
+        print('Outcomes per subtype: ' + '; '.join(f"{a} {t}: {', '.join(v)}" for (a, t), v in sorted(outcomes.items())) +
+              '\n')
+
+
 def main():
-    if len(sys.argv) < 2:
+    args = sys.argv[1:]
+    n_seeds = 5
+    if args[:1] == ['--seeds']:
+        n_seeds = int(args[1])
+        args = args[2:]
+    if not args:
         sys.exit(__doc__)
-    out = sys.argv[1]
-    models = sys.argv[2:] or ['baseline-s0', 'attention1-s0', 'attention2-s0', 'attention4-s0']
+    out = args[0]
+    models = args[1:] or ['baseline-s0', 'attention1-s0', 'attention2-s0', 'attention4-s0']
+    checkpoints(out, n_seeds)
+    study(out)
+    head_roles(out, n_seeds)
+    icd_seeds(out, n_seeds)
     training(out, models)
     comparison(out)
     explain = os.path.join(out, 'eval', next((m for m in models if m.startswith('attention2')), 'attention2'),
