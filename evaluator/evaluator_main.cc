@@ -214,6 +214,9 @@ int main(int argc, char** argv) {
                         "draws of the hierarchical bootstrap (rates and ratios)")
       ->capture_default_str()->check(CLI::Range(100, 1000000));
   study_cmd->add_option("--bootstrap-seed", study.study.bootstrap_seed, "its random seed")->capture_default_str();
+  study_cmd->add_option("--runs-root", study.study.runs_root,
+                        "the training run folders' parent (RUNS_ROOT/<model>-s<seed>/metrics.csv): adds the "
+                        "training return over seeds and every pair of models by Welch's test");
   study_cmd->add_option("--gnuplot", study.gnuplot, "gnuplot executable");
 
   // curves

@@ -191,6 +191,31 @@ SeedDifference ComputeSeedDifference(const StudyModel& reference, const StudyMod
   return d;
 }
 
+absl::StatusOr<double> MeanTrainingReturn(const std::string& run_dir) {
+  const std::string path = (std::filesystem::path(run_dir) / "metrics.csv").string();
+  absl::StatusOr<CsvTable> t = ReadNumericCsv(path, true);
+  if (!t.ok()) return t.status();
+  const int version = t->Column("policy_version"), phase = t->Column("phase"),
+            ret = t->Column("ep_return_mean100");
+  if (version < 0 || phase < 0 || ret < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("'", path, "' lacks policy_version, phase or ep_return_mean100"));
+  }
+  std::map<int64_t, double> by_version;  // PPO rows only
+  for (const std::vector<double>& row : t->rows) {
+    if (row[phase] != 2) continue;
+    by_version[static_cast<int64_t>(row[version])] = row[ret];
+  }
+  double sum = 0;
+  int n = 0;
+  for (const auto& [v, r] : by_version) {
+    if (std::isnan(r)) continue;
+    sum += r;
+    ++n;
+  }
+  if (n == 0) return absl::InvalidArgumentError(absl::StrCat("'", path, "' has no PPO row with episodes"));
+  return sum / n;
+}
+
 namespace {
 
 std::string Fig6SeedsScript(const std::vector<std::string>& labels, const std::string& episodes_csv,
@@ -305,6 +330,47 @@ absl::Status WriteStudy(const std::vector<StudyModel>& models, const std::option
   if (absl::Status s = write("seed_stats.csv", stats_csv); !s.ok()) return s;
   if (absl::Status s = write("seed_differences.csv", diff_csv); !s.ok()) return s;
 
+  // The training return (Figure 5's claims), when the training run folders are given.
+  std::string training_md;
+  if (!o.runs_root.empty()) {
+    std::vector<std::vector<double>> returns(models.size());
+    std::string csv = "model,seed,mean_training_return\n";
+    for (size_t i = 0; i < models.size(); ++i) {
+      for (int seed : models[i].seeds) {
+        const std::string dir =
+            (std::filesystem::path(o.runs_root) / absl::StrCat(models[i].name, "-s", seed)).string();
+        absl::StatusOr<double> r = MeanTrainingReturn(dir);
+        if (!r.ok()) return r.status();
+        returns[i].push_back(*r);
+        absl::StrAppend(&csv, models[i].name, ",", seed, ",", FormatDouble17(*r), "\n");
+      }
+    }
+    if (absl::Status s = write("training_return.csv", csv); !s.ok()) return s;
+    std::string dcsv = "model,other,difference,ci_low,ci_high,welch_t,welch_df,p\n";
+    training_md = "\nTraining return: the mean of the last-100-episode return over each run's PPO updates "
+                  "(metrics.csv), mean over seeds [95% t interval]\n\n| model | seeds | training return |\n|---|---|---|\n";
+    for (size_t i = 0; i < models.size(); ++i) {
+      const MeanCi c = MeanConfidenceInterval(returns[i]);
+      absl::StrAppend(&training_md, "| ", models[i].name, " | ", returns[i].size(), " | ", Num(c.mean), " [",
+                      Num(c.lo), ", ", Num(c.hi), "] |\n");
+    }
+    training_md += "\nTraining return, every pair (row minus column model; Welch over seeds)\n\n"
+                   "| model | other | difference | interval | p |\n|---|---|---|---|---|\n";
+    for (size_t i = 0; i < models.size(); ++i) {
+      for (size_t j = 0; j < models.size(); ++j) {
+        if (i == j) continue;
+        const WelchResult w = WelchTest(returns[j], returns[i]);
+        absl::StrAppend(&dcsv, models[i].name, ",", models[j].name, ",", FormatDouble17(w.diff), ",",
+                        FormatDouble17(w.lo), ",", FormatDouble17(w.hi), ",", FormatDouble17(w.t), ",",
+                        FormatDouble17(w.df), ",", FormatDouble17(w.p), "\n");
+        if (i < j) continue;  // each pair once in the table
+        absl::StrAppend(&training_md, "| ", models[i].name, " | ", models[j].name, " | ", Num(w.diff), " | [",
+                        Num(w.lo), ", ", Num(w.hi), "] | ", Num(w.p, 3), " |\n");
+      }
+    }
+    if (absl::Status s = write("training_differences.csv", dcsv); !s.ok()) return s;
+  }
+
   // Figure 6 over seeds: episodes pooled per model (boxes), seed means (points), the IDM ego.
   std::vector<std::string> labels;
   std::string ep_csv = "model_index,seed,ttc_below_1s_ratio,min_ttc_s,mean_speed_mps,distance_m\n";
@@ -413,7 +479,7 @@ absl::Status WriteStudy(const std::vector<StudyModel>& models, const std::option
   report.Links({{"seed_means.csv", "seed_means.csv"}, {"seed_stats.csv", "seed_stats.csv"},
                 {"seed_differences.csv", "seed_differences.csv"}});
   if (absl::Status s = write("index.html", report.Render()); !s.ok()) return s;
-  if (table != nullptr) *table = md;
+  if (table != nullptr) *table = md + training_md;
   return absl::OkStatus();
 }
 

@@ -95,7 +95,16 @@ struct StudyOptions {
   double ttc_cap_s = kDefaultTtcCapS;
   int bootstrap_replicates = 10000;
   uint64_t bootstrap_seed = 1;
+  // When set: the training run folders RUNS_ROOT/<model>-s<seed> (metrics.csv), for the training
+  // return of each seed (MeanTrainingReturn), its mean over seeds with a t interval, and every pair
+  // of models compared by Welch's test (training_return.csv, training_differences.csv).
+  std::string runs_root;
 };
+
+// The training return of a run: the mean over its PPO rows of metrics.csv's ep_return_mean100 (the
+// later row of a policy version wins, as after a resume; rows before the first episode, NaN, are
+// left out). Errors name the file.
+absl::StatusOr<double> MeanTrainingReturn(const std::string& run_dir);
 
 // The per-seed means of one metric (seed order).
 std::vector<double> SeedMeans(const StudyModel& model, Metric m, double ttc_cap_s);

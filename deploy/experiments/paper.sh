@@ -168,7 +168,7 @@ if [ ! -f "$out/study/index.html" ] || [ "$out/competence.csv" -nt "$out/study/i
   for m in baseline attention1 attention2 attention4; do
     for s in $(seq 0 $((seeds - 1))); do study_runs+=("$out/eval/$m-s$s"); done
   done
-  "$bin/avdrl-evaluator" study "${study_runs[@]}" --idm "$out/eval/idm" --out "$out/study" \
+  "$bin/avdrl-evaluator" study "${study_runs[@]}" --idm "$out/eval/idm" --runs-root "$out" --out "$out/study" \
     >"$out/study.md" 2>"$out/study.log"
 fi
 if [ ! -f "$out/curves/index.html" ] || [ "$out/competence.csv" -nt "$out/curves/index.html" ]; then

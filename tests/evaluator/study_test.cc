@@ -190,5 +190,21 @@ TEST(StudyTest, FilesHoldTheSeedMeansAndTheirStatistics) {
   std::filesystem::remove_all(out);
 }
 
+TEST(StudyTest, TheTrainingReturnIsTheMeanOverPpoRowsWithTheLaterRowOfAVersion) {
+  const std::string dir = ::testing::TempDir() + "/avdrl_study_run_" + std::to_string(getpid());
+  std::filesystem::create_directories(dir);
+  // Version 1 imitation (left out), 2 PPO before any episode (NaN, left out), 3 and 4 PPO, then a
+  // resume that redoes version 4 with another value (the later row wins).
+  std::ofstream(dir + "/metrics.csv") << "policy_version,phase,ep_return_mean100\n"
+                                         "1,1,50\n2,2,nan\n3,2,10\n4,2,20\n4,2,30\n";
+  absl::StatusOr<double> r = MeanTrainingReturn(dir);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_DOUBLE_EQ(*r, 20);  // (10 + 30) / 2
+  std::ofstream(dir + "/metrics.csv") << "policy_version,phase\n1,2\n";
+  EXPECT_FALSE(MeanTrainingReturn(dir).ok());
+  EXPECT_FALSE(MeanTrainingReturn(dir + "/missing").ok());
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace avdrl::evaluator
