@@ -268,6 +268,65 @@ def head_roles(out, n_seeds):
     print()
 
 
+def head_of(out, seed, role):
+    """The head ('1' or '2') of a role on a seed: 'ego' has the larger share on the ego."""
+    r = rows(os.path.join(out, 'eval', f'attention2-s{seed}', 'explain', 'head_summary.csv'))
+    ego = {x['head']: num(x['share']) for x in r if x['slot_name'] == 'ego'}
+    return max(ego, key=ego.get) if role == 'ego' else min(ego, key=ego.get)
+
+
+def explain_seeds(out, n_seeds):
+    """Figures 7 and 8 of the 2-head model on every seed: the target-lane leader's attention against
+    its distance (Pearson r per subtype, head) and around the lane-change point (rise, peak, the
+    current leader's change)."""
+    found = [s for s in range(n_seeds)
+             if os.path.exists(os.path.join(out, 'eval', f'attention2-s{s}', 'explain', 'spatial_correlation.csv'))]
+    if not found:
+        return
+    print('## 2-head model: attention and distance on every seed (Figure 7; explain/spatial_correlation.csv)\n')
+    print('Pearson r of the target-lane leader\'s attention with its normalised distance over the 10 s before each '
+          'lane change (negative: more attention when closer, the paper\'s reading), by head role.\n')
+    print('| seed | subtype | points | r, surroundings head | r, ego head |')
+    print('|---|---|---|---|---|')
+    for s in found:
+        sur, ego = head_of(out, s, 'surroundings'), head_of(out, s, 'ego')
+        r = rows(os.path.join(out, 'eval', f'attention2-s{s}', 'explain', 'spatial_correlation.csv'))
+        for st, _ in SUBTYPES:
+            x = {y['head']: y for y in r if y['type_name'] == st}
+            if not x or int(x[sur]['n']) < 10:
+                continue
+            print(f"| {s} | {st} | {x[sur]['n']} | {num(x[sur]['pearson_r']):.2f} | {num(x[ego]['pearson_r']):.2f} |")
+    print()
+    print('## 2-head model: around the lane-change point on every seed (Figure 8; explain/temporal_mean_*.csv)\n')
+    print('Mean attention of the target-lane leader at -10 s and -0.2 s (the last step in the source lane) and '
+          'its peak in [-10 s, -0.2 s]; the current leader at -10 s and -0.2 s; subtypes with at least 10 lane '
+          'changes with data at -10 s.\n')
+    print('| seed | subtype | lane changes (-10 s) | head role | target leader -10 s / -0.2 s (peak at) | '
+          'current leader -10 s / -0.2 s |')
+    print('|---|---|---|---|---|---|')
+    for s in found:
+        for st, target in SUBTYPES:
+            path = os.path.join(out, 'eval', f'attention2-s{s}', 'explain', f'temporal_mean_{st}.csv')
+            if not os.path.exists(path):
+                continue
+            r = rows(path)
+            if int(r[0]['n']) < 10:
+                continue
+
+            def at(t, col):
+                x = [y for y in r if abs(num(y['rel_time_s']) - t) < 1e-6]
+                return num(x[0][col]) if x else math.nan
+            for role in ('surroundings', 'ego'):
+                h = head_of(out, s, role)
+                tcol, ccol = f'h{h}_{target}_mean', f'h{h}_leader_mean'
+                pre = [(num(y['rel_time_s']), num(y[tcol])) for y in r if -10 <= num(y['rel_time_s']) < -1e-9]
+                pre = [p for p in pre if not math.isnan(p[1])]
+                peak = max(pre, key=lambda p: p[1]) if pre else (math.nan, math.nan)
+                print(f"| {s} | {st} | {r[0]['n']} | {role} (head {h}) | {at(-10, tcol):.2f} / {at(-0.2, tcol):.2f} "
+                      f"({peak[0]:.1f} s) | {at(-10, ccol):.2f} / {at(-0.2, ccol):.2f} |")
+    print()
+
+
 def icd_seeds(out, n_seeds):
     """The ICD edges at the ego per subtype, on every seed, for the head the paper analyses (head 1)
     and for the surroundings head (the head with the smaller ego share)."""
@@ -327,6 +386,7 @@ def main():
     checkpoints(out, n_seeds)
     study(out)
     head_roles(out, n_seeds)
+    explain_seeds(out, n_seeds)
     icd_seeds(out, n_seeds)
     training(out, models)
     comparison(out)
