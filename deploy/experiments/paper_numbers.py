@@ -396,7 +396,7 @@ def main():
     temporal(explain)
     if os.path.exists(os.path.join(out, 'causal', 'causal_summary.csv')):
         causal(os.path.join(out, 'causal'))
-    seeds(out)
+    # (The per-seed table that seeds() printed is the study's seed_means.csv and the first table.)
 
 
 if __name__ == '__main__':
