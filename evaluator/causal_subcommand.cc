@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "common/causal/causal_command.h"
 #include "common/util/files.h"
 #include "common/util/proto_io.h"
@@ -73,19 +74,32 @@ std::string RunReportSection(const CausalTraceOptions& o, const std::vector<Subt
 
 }  // namespace
 
-std::vector<std::string> CausalFileArgs(const CausalCommandFlags& f) {
-  std::vector<std::string> args;
-  const std::pair<const char*, const std::optional<std::string>*> flags[] = {
-      {"--data", &f.data},     {"--corr", &f.corr},     {"--n", &f.n},
-      {"--names", &f.names},   {"--series", &f.series}, {"--window", &f.window},
-      {"--alpha", &f.alpha},   {"--out", &f.out}};
-  if (f.temporal) args.push_back("--temporal");
-  for (const auto& [flag, value] : flags) {
-    if (!value->has_value()) continue;
-    args.push_back(flag);
-    args.push_back(**value);
+absl::StatusOr<causal::CausalCommandOptions> CausalFileOptions(const CausalCommandFlags& f) {
+  causal::CausalCommandOptions o;
+  o.temporal = f.temporal;
+  if (f.data) o.data_path = *f.data;
+  if (f.corr) o.corr_path = *f.corr;
+  if (f.series) o.series_path = *f.series;
+  if (f.out) o.out_dir = *f.out;
+  if (f.dot) o.dot_program = *f.dot;
+  if (f.names) o.names = absl::StrSplit(*f.names, ',');
+  if (f.n) {
+    absl::StatusOr<std::int64_t> n = causal::ParseSampleCount(*f.n);
+    if (!n.ok()) return n.status();
+    o.num_samples = *n;
   }
-  return args;
+  if (f.alpha) {
+    absl::StatusOr<double> a = causal::ParseAlpha(*f.alpha);
+    if (!a.ok()) return a.status();
+    o.alpha = *a;
+  }
+  if (f.window) {
+    absl::StatusOr<int> w = causal::ParseWindow(*f.window);
+    if (!w.ok()) return w.status();
+    o.window = *w;
+  }
+  if (absl::Status s = causal::CheckCausalCommandOptions(o); !s.ok()) return s;
+  return o;
 }
 
 fs::path NormalPath(const fs::path& p) {
@@ -264,9 +278,8 @@ absl::Status CausalCommand(const CausalCommandFlags& f, std::ostream* out) {
   for (const auto& [flag, given] : trace_flags) {
     if (given) return absl::InvalidArgumentError(absl::StrCat(flag, " needs --trace"));
   }
-  absl::StatusOr<causal::CausalCommandOptions> o = causal::ParseCausalCommandArgs(CausalFileArgs(f));
+  absl::StatusOr<causal::CausalCommandOptions> o = CausalFileOptions(f);
   if (!o.ok()) return o.status();
-  if (f.dot) o->dot_program = *f.dot;
   if (absl::Status st = causal::RunCausal(*o); !st.ok()) return st;
   if (out != nullptr) {
     *out << "causal: wrote pag.csv, pag.txt, pag.dot, pag.svg and tests.json into " << o->out_dir << "\n";

@@ -36,14 +36,15 @@ struct CausalCommandFlags {
       reversal_window_s;
 };
 
-// Runs the form the flags select. Files: causal::ParseCausalCommandArgs + RunCausal (their
-// errors, e.g. InvalidArgument for bad input and NotFound without Graphviz), then prints the
+// Runs the form the flags select. Files: CausalFileOptions + causal::RunCausal (their errors,
+// e.g. InvalidArgument for bad input and NotFound without Graphviz), then prints the
 // edge list to *out. Traces: CausalTraceCommand. InvalidArgument naming the flag for a flag of
 // the other form or a malformed value.
 absl::Status CausalCommand(const CausalCommandFlags& flags, std::ostream* out);
 
-// The flags of the file forms in causal::ParseCausalCommandArgs's syntax.
-std::vector<std::string> CausalFileArgs(const CausalCommandFlags& flags);
+// The typed options of the file forms (causal::CausalCommandOptions), each value parsed and the
+// combination checked by the library's rules (causal::CheckCausalCommandOptions).
+absl::StatusOr<causal::CausalCommandOptions> CausalFileOptions(const CausalCommandFlags& flags);
 
 struct CausalTraceCommandOptions {
   std::string trace;    // a run folder (its trace.pb) or a trace file

@@ -292,10 +292,69 @@ absl::Status WriteCausalOutputs(const CausalAnalysis& analysis, const std::strin
                    "pag.csv, pag.txt, pag.dot, tests.json");
 }
 
+absl::StatusOr<std::int64_t> ParseSampleCount(const std::string& text) {
+  std::int64_t n = 0;
+  if (!absl::SimpleAtoi(text, &n) || n < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("--n must be a positive integer, got '", text, "'"));
+  }
+  return n;
+}
+
+absl::StatusOr<double> ParseAlpha(const std::string& text) {
+  double alpha = 0;
+  if (!absl::SimpleAtod(text, &alpha) || !(alpha > 0.0 && alpha < 1.0)) {
+    return absl::InvalidArgumentError(absl::StrCat("--alpha must be a number in (0, 1), got '", text, "'"));
+  }
+  return alpha;
+}
+
+absl::StatusOr<int> ParseWindow(const std::string& text) {
+  int window = 0;
+  if (!absl::SimpleAtoi(text, &window) || window < 2) {
+    return absl::InvalidArgumentError(absl::StrCat("--window must be an integer >= 2, got '", text, "'"));
+  }
+  return window;
+}
+
+absl::Status CheckCausalCommandOptions(const CausalCommandOptions& o) {
+  const bool have_n = o.num_samples != 0, have_window = o.window != 0;
+  if (o.out_dir.empty()) return absl::InvalidArgumentError("--out DIR is required");
+  if (have_n && o.num_samples < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("--n must be a positive integer, got ", o.num_samples));
+  }
+  if (!(o.alpha > 0.0 && o.alpha < 1.0)) {
+    return absl::InvalidArgumentError(absl::StrCat("--alpha must be a number in (0, 1), got ", o.alpha));
+  }
+  if (have_window && o.window < 2) {
+    return absl::InvalidArgumentError(absl::StrCat("--window must be an integer >= 2, got ", o.window));
+  }
+  if (o.temporal) {
+    if (o.series_path.empty()) return absl::InvalidArgumentError("--temporal needs --series X.csv");
+    if (!have_window) return absl::InvalidArgumentError("--temporal needs --window W");
+    if (!o.data_path.empty() || !o.corr_path.empty() || have_n || !o.names.empty()) {
+      return absl::InvalidArgumentError(
+          "--temporal takes --series and --window, not --data, --corr, --n or --names");
+    }
+    return absl::OkStatus();
+  }
+  if (!o.series_path.empty() || have_window) {
+    return absl::InvalidArgumentError("--series and --window need --temporal");
+  }
+  if (o.data_path.empty() == o.corr_path.empty()) {
+    return absl::InvalidArgumentError("give exactly one of --data X.csv or --corr R.csv");
+  }
+  if (!o.corr_path.empty() && !have_n) {
+    return absl::InvalidArgumentError("--corr needs --n N (the number of samples)");
+  }
+  if (!o.data_path.empty() && (have_n || !o.names.empty())) {
+    return absl::InvalidArgumentError(
+        "--data takes the node names from its header and n from its rows; drop --n and --names");
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<CausalCommandOptions> ParseCausalCommandArgs(const std::vector<std::string>& args) {
   CausalCommandOptions o;
-  bool have_n = false;
-  bool have_window = false;
   for (size_t i = 0; i < args.size(); ++i) {
     std::string flag = args[i];
     std::string inline_value;
@@ -328,46 +387,22 @@ absl::StatusOr<CausalCommandOptions> ParseCausalCommandArgs(const std::vector<st
     } else if (flag == "--out") {
       o.out_dir = *v;
     } else if (flag == "--n") {
-      if (!absl::SimpleAtoi(*v, &o.num_samples) || o.num_samples < 1) {
-        return absl::InvalidArgumentError(absl::StrCat("--n must be a positive integer, got '", *v, "'"));
-      }
-      have_n = true;
+      absl::StatusOr<std::int64_t> n = ParseSampleCount(*v);
+      if (!n.ok()) return n.status();
+      o.num_samples = *n;
     } else if (flag == "--names") {
       o.names = absl::StrSplit(*v, ',');
     } else if (flag == "--alpha") {
-      if (!absl::SimpleAtod(*v, &o.alpha) || !(o.alpha > 0.0 && o.alpha < 1.0)) {
-        return absl::InvalidArgumentError(absl::StrCat("--alpha must be a number in (0, 1), got '", *v, "'"));
-      }
+      absl::StatusOr<double> a = ParseAlpha(*v);
+      if (!a.ok()) return a.status();
+      o.alpha = *a;
     } else if (flag == "--window") {
-      if (!absl::SimpleAtoi(*v, &o.window) || o.window < 2) {
-        return absl::InvalidArgumentError(absl::StrCat("--window must be an integer >= 2, got '", *v, "'"));
-      }
-      have_window = true;
+      absl::StatusOr<int> w = ParseWindow(*v);
+      if (!w.ok()) return w.status();
+      o.window = *w;
     }
   }
-  if (o.out_dir.empty()) return absl::InvalidArgumentError("--out DIR is required");
-  if (o.temporal) {
-    if (o.series_path.empty()) return absl::InvalidArgumentError("--temporal needs --series X.csv");
-    if (!have_window) return absl::InvalidArgumentError("--temporal needs --window W");
-    if (!o.data_path.empty() || !o.corr_path.empty() || have_n || !o.names.empty()) {
-      return absl::InvalidArgumentError(
-          "--temporal takes --series and --window, not --data, --corr, --n or --names");
-    }
-    return o;
-  }
-  if (!o.series_path.empty() || have_window) {
-    return absl::InvalidArgumentError("--series and --window need --temporal");
-  }
-  if (o.data_path.empty() == o.corr_path.empty()) {
-    return absl::InvalidArgumentError("give exactly one of --data X.csv or --corr R.csv");
-  }
-  if (!o.corr_path.empty() && !have_n) {
-    return absl::InvalidArgumentError("--corr needs --n N (the number of samples)");
-  }
-  if (!o.data_path.empty() && (have_n || !o.names.empty())) {
-    return absl::InvalidArgumentError(
-        "--data takes the node names from its header and n from its rows; drop --n and --names");
-  }
+  if (absl::Status s = CheckCausalCommandOptions(o); !s.ok()) return s;
   return o;
 }
 

@@ -1,6 +1,7 @@
 // The `causal` command: ICD on a data or correlation-matrix CSV, or TS-ICD on a time-series CSV,
-// writing the PAG and the CI-test log into an output folder. The CLI wiring (avdrl-evaluator
-// causal ...) calls ParseCausalCommandArgs then RunCausal.
+// writing the PAG and the CI-test log into an output folder. The evaluator's CLI
+// (avdrl-evaluator causal ...) fills CausalCommandOptions from its typed flags, checks them with
+// CheckCausalCommandOptions and calls RunCausal; ParseCausalCommandArgs reads an argv instead.
 //
 //   causal (--data X.csv | --corr R.csv --n N [--names A,B,...]) [--alpha 0.01] --out DIR
 //   causal --temporal --series X.csv --window W [--alpha 0.01] --out DIR
@@ -49,6 +50,16 @@ struct CausalCommandOptions {
   int window = 0;                   // --window (with --temporal), number of time slices
   std::string dot_program = "dot";  // the Graphviz binary, looked up on PATH
 };
+
+// Checks the combination of typed options (num_samples and window 0: not given): the one set of
+// rules, which ParseCausalCommandArgs and the evaluator's `causal` command both apply.
+// InvalidArgument naming the flag.
+absl::Status CheckCausalCommandOptions(const CausalCommandOptions& options);
+
+// One flag's value, with the message the command prints for a bad one (InvalidArgument).
+absl::StatusOr<std::int64_t> ParseSampleCount(const std::string& text);  // --n: >= 1
+absl::StatusOr<double> ParseAlpha(const std::string& text);              // --alpha: in (0, 1)
+absl::StatusOr<int> ParseWindow(const std::string& text);                // --window: >= 2
 
 // Parses the flags above ("--flag value" or "--flag=value"; args exclude the program and the
 // "causal" sub-command) and checks their combination. InvalidArgument naming the bad flag.

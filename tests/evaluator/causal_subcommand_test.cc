@@ -116,22 +116,52 @@ TEST(CausalCommand, TemporalSeries) {
   EXPECT_NE(Read(dir + "/out/tests.json").find("\"algorithm\": \"ts-icd\""), std::string::npos);
 }
 
-TEST(CausalCommand, FileArgsAreTheLibrarysSyntax) {
+TEST(CausalCommand, FileFlagsBecomeTheLibrarysTypedOptions) {
   CausalCommandFlags f;
   f.corr = "r.csv";
   f.n = "50";
   f.names = "A,B";
   f.alpha = "0.05";
   f.out = "o";
-  EXPECT_EQ(CausalFileArgs(f), (std::vector<std::string>{"--corr", "r.csv", "--n", "50", "--names",
-                                                         "A,B", "--alpha", "0.05", "--out", "o"}));
+  f.dot = "mydot";
+  absl::StatusOr<causal::CausalCommandOptions> o = CausalFileOptions(f);
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->corr_path, "r.csv");
+  EXPECT_EQ(o->num_samples, 50);
+  EXPECT_EQ(o->names, (std::vector<std::string>{"A", "B"}));
+  EXPECT_EQ(o->alpha, 0.05);
+  EXPECT_EQ(o->out_dir, "o");
+  EXPECT_EQ(o->dot_program, "mydot");
+  EXPECT_FALSE(o->temporal);
+  // The same flags through the argv parser give the same options.
+  absl::StatusOr<causal::CausalCommandOptions> p = causal::ParseCausalCommandArgs(
+      {"--corr", "r.csv", "--n", "50", "--names", "A,B", "--alpha", "0.05", "--out", "o"});
+  ASSERT_TRUE(p.ok()) << p.status();
+  EXPECT_EQ(p->num_samples, o->num_samples);
+  EXPECT_EQ(p->names, o->names);
   CausalCommandFlags t;
   t.temporal = true;
   t.series = "s.csv";
   t.window = "3";
   t.out = "o";
-  EXPECT_EQ(CausalFileArgs(t), (std::vector<std::string>{"--temporal", "--series", "s.csv",
-                                                         "--window", "3", "--out", "o"}));
+  absl::StatusOr<causal::CausalCommandOptions> to = CausalFileOptions(t);
+  ASSERT_TRUE(to.ok()) << to.status();
+  EXPECT_TRUE(to->temporal);
+  EXPECT_EQ(to->window, 3);
+  EXPECT_EQ(to->series_path, "s.csv");
+  // One set of rules: a bad value or combination is the library's error.
+  t.window = "1";
+  EXPECT_NE(std::string(CausalFileOptions(t).status().message()).find("--window must be an integer >= 2"),
+            std::string::npos);
+  t.window = "3";
+  t.n = "5";
+  EXPECT_NE(std::string(CausalFileOptions(t).status().message()).find("--temporal takes --series and --window"),
+            std::string::npos);
+  causal::CausalCommandOptions bad;
+  bad.out_dir = "o";
+  bad.corr_path = "r.csv";
+  EXPECT_NE(std::string(causal::CheckCausalCommandOptions(bad).message()).find("--corr needs --n N"),
+            std::string::npos);
 }
 
 void ExpectError(const CausalCommandFlags& f, absl::StatusCode code, const std::string& text) {
