@@ -9,7 +9,7 @@
 #include "actor/actor.h"
 #include "common/service/endpoint.h"
 #include "common/service/metrics_http.h"
-#include "common/service/security.h"
+#include "common/service/curve_keys.h"
 #include "common/service/service_metrics.h"
 #include "spdlog/spdlog.h"
 

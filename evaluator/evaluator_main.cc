@@ -25,7 +25,7 @@
 #include "absl/status/status.h"
 #include "common/util/proto_io.h"
 #include "common/service/endpoint.h"
-#include "common/service/security.h"
+#include "common/service/curve_keys.h"
 #include "evaluator/causal_subcommand.h"
 #include "evaluator/commands.h"
 #include "evaluator/curves.h"

@@ -13,7 +13,7 @@
 #include "common/service/control_client.h"
 #include "common/service/endpoint.h"
 #include "common/service/metrics_http.h"
-#include "common/service/security.h"
+#include "common/service/curve_server.h"
 #include "common/service/service_metrics.h"
 #include "learner/learner.h"
 #include "common/rl/presets.h"

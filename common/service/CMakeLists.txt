@@ -10,7 +10,8 @@ avdrl_add_library(avdrl_service
     endpoint.cc
     messages.cc
     metrics_http.cc
-    security.cc
+    curve_keys.cc
+    curve_server.cc
     service_metrics.cc
     transport.cc
   PUBLIC_DEPS

@@ -4,7 +4,7 @@
 #include <system_error>
 
 #include "CLI/CLI.hpp"
-#include "common/service/security.h"
+#include "common/service/curve_keys.h"
 
 int main(int argc, char** argv) {
   CLI::App app{

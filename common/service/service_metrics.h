@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "common/service/metrics_http.h"
-#include "common/service/security.h"
+#include "common/service/curve_server.h"
 #include "prometheus/collectable.h"
 #include "prometheus/metric_family.h"
 #include "proto/wire.pb.h"

@@ -15,7 +15,7 @@
 #include "common/rl/config.h"
 #include "common/service/endpoint.h"
 #include "common/service/metrics_http.h"
-#include "common/service/security.h"
+#include "common/service/curve_keys.h"
 #include "gmock/gmock.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "gtest/gtest.h"

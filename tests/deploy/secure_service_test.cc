@@ -8,7 +8,7 @@
 #include "common/service/control_client.h"
 #include "common/service/endpoint.h"
 #include "common/service/messages.h"
-#include "common/service/security.h"
+#include "common/service/curve_keys.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/common/service/http_client.h"
@@ -111,7 +111,7 @@ TEST_F(SecureServiceTest, OnlyListedKeysGetConfigWeightsOrStatus) {
   const std::string intruder_key = *service::ReadPublicKeyFile(Path("intruder.pub"));
   EXPECT_THAT(learner.Log(), HasSubstr(absl::StrCat("public key ", intruder_key, " is not on the allow-list")));
   // The keyless client: libzmq reports a mechanism mismatch, or a hang-up when the client saw the
-  // mismatch first (a race between the two greetings; security.cc HandleMonitorEvent).
+  // mismatch first (a race between the two greetings; curve_server.cc HandleMonitorEvent).
   EXPECT_THAT(learner.Log(), ::testing::AnyOf(HasSubstr("the client does not use CURVE (no key configured)"),
                                               HasSubstr("the client hung up during the handshake")));
   EXPECT_GE(Metric("avdrl_learner_auth_total{result=\"refused_key\"}"), 1);

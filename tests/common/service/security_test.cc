@@ -1,5 +1,5 @@
 // CURVE keys, key files, allow-lists and the ZAP handler, with real sockets on 127.0.0.1.
-#include "common/service/security.h"
+#include "common/service/curve_server.h"
 
 #include <sys/stat.h>
 
