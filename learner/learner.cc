@@ -6,7 +6,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <limits>
 #include <map>
 #include <optional>
 #include <thread>
@@ -38,7 +37,6 @@ namespace avdrl::learner {
 namespace {
 
 using namespace std::chrono_literals;
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr char kMetricsName[] = "metrics.csv";
 constexpr char kCheckpointsDir[] = "checkpoints";
 // How long the training thread waits for events before looking at the clock again.
