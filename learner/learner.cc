@@ -85,6 +85,51 @@ void LogListening(const proto::RunConfig& config, const rl::TrainingCore& core,
                : absl::StrCat(", local control ", l.control_local_bind(), " (no CURVE)"));
 }
 
+// Publishes a version: the weights, phase and batch the network thread sends (GetWeights, PUB), and
+// in synchronous mode the actors collecting the batch.
+void PublishVersion(const proto::TrainingCounters& counters, const proto::ModelSpec& spec,
+                    const std::vector<float>& params, int64_t batch_id, const SyncAssembler* sync,
+                    bool done, LearnerState* state) {
+  std::lock_guard<std::mutex> lock(state->mu);
+  proto::PolicyWeights& w = state->weights;
+  w.set_protocol(service::kProtocolVersion);
+  w.set_version(counters.policy_version());
+  w.set_phase(counters.phase());
+  *w.mutable_policy()->mutable_spec() = spec;
+  w.mutable_policy()->mutable_parameters()->Assign(params.begin(), params.end());
+  w.set_batch_id(batch_id);
+  w.clear_active_actors();
+  state->active.clear();
+  if (sync != nullptr) {
+    for (uint32_t id : sync->actors()) {
+      w.add_active_actors(id);
+      state->active.insert(id);
+    }
+    w.set_chunks_per_batch(sync->chunks_per_batch());
+  } else {
+    w.set_chunks_per_batch(0);
+  }
+  w.set_done(done);
+  ++state->publish_seq;
+}
+
+// Calls LearnerOptions::on_run_dir_ready (which may throw spdlog's exception).
+absl::Status RunDirReady(const LearnerOptions& options) {
+  if (!options.on_run_dir_ready) return absl::OkStatus();
+  try {
+    options.on_run_dir_ready();
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("cannot open the log in '", options.run_dir, "': ", e.what()));
+  }
+  return absl::OkStatus();
+}
+
+// How long an actor may stay silent before it is counted dead.
+std::chrono::milliseconds ActorTimeout(const proto::LearnerConfig& l) {
+  return std::chrono::milliseconds(
+      static_cast<int64_t>(l.heartbeat_interval_s() * 1000 * l.heartbeat_liveness()));
+}
+
 // The batch assembly of the mode the config asks for.
 std::unique_ptr<BatchAssembler> MakeAssembler(const proto::RunConfig& config) {
   const int steps = config.learner().chunk_steps();
@@ -139,10 +184,7 @@ class Learner {
         log_(std::move(log)),
         store_(absl::StrCat(options.run_dir, "/", kCheckpointsDir),
                config.train().keep_checkpoints()),
-        state_(config.train().num_envs(),
-               std::chrono::milliseconds(static_cast<int64_t>(
-                   config.learner().heartbeat_interval_s() * 1000 *
-                   config.learner().heartbeat_liveness()))),
+        state_(config.train().num_envs(), ActorTimeout(config.learner())),
         sync_(config.learner().max_policy_lag() == 0),
         assembler_(MakeAssembler(config)),
         sync_assembler_(dynamic_cast<SyncAssembler*>(assembler_.get())),
@@ -164,10 +206,6 @@ class Learner {
   absl::Status Train();
   absl::Status WriteCheckpoint();
   void Report();  // status and progress
-  void CountDrop(service::Reject r) {
-    std::lock_guard<std::mutex> lock(state_.mu);
-    state_.CountReject(r);
-  }
 
   const proto::RunConfig config_;
   const LearnerOptions options_;
@@ -215,14 +253,7 @@ absl::Status Learner::Start() {
     reporter_.OnCheckpoint("", -1, store_.List());
   }
 
-  {
-    std::lock_guard<std::mutex> lock(state_.mu);
-    state_.config = config_;
-    if (core_->expert().has_value()) state_.expert = *core_->expert();
-    state_.sync = sync_;
-    state_.max_policy_lag = config_.learner().max_policy_lag();
-    state_.run_dir = options_.run_dir;
-  }
+  state_.Configure(config_, core_->expert(), options_.run_dir);
   Publish(false);
 
   ServerOptions so = ServerOptions::FromConfig(config_.learner());
@@ -234,13 +265,7 @@ absl::Status Learner::Start() {
   if (absl::Status s = server_->Start(); !s.ok()) return s;
   // Nothing in the run dir is written before the lock and the binds succeed: a learner that
   // cannot bind (another one holds the ports) leaves a live run's files alone.
-  if (options_.on_run_dir_ready) {
-    try {
-      options_.on_run_dir_ready();
-    } catch (const std::exception& e) {
-      return absl::InternalError(absl::StrCat("cannot open the log in '", options_.run_dir, "': ", e.what()));
-    }
-  }
+  if (absl::Status s = RunDirReady(options_); !s.ok()) return s;
   if (absl::Status s = rl::CommitRunStart(config_, options_.run_dir, store_, &*start); !s.ok()) return s;
   if (start->resumed) rl::LogResume(*start, counters(), *log_);
   const bool append =
@@ -254,28 +279,8 @@ absl::Status Learner::Start() {
 }
 
 void Learner::Publish(bool done) {
-  std::lock_guard<std::mutex> lock(state_.mu);
-  proto::PolicyWeights& w = state_.weights;
-  w.set_protocol(service::kProtocolVersion);
-  w.set_version(counters().policy_version());
-  w.set_phase(counters().phase());
-  *w.mutable_policy()->mutable_spec() = core_->spec();
-  w.mutable_policy()->mutable_parameters()->Assign(core_->state().params.begin(),
-                                                   core_->state().params.end());
-  w.set_batch_id(batch_id_);
-  w.clear_active_actors();
-  state_.active.clear();
-  if (sync_) {
-    for (uint32_t id : sync_assembler_->actors()) {
-      w.add_active_actors(id);
-      state_.active.insert(id);
-    }
-    w.set_chunks_per_batch(sync_assembler_->chunks_per_batch());
-  } else {
-    w.set_chunks_per_batch(0);
-  }
-  w.set_done(done);
-  ++state_.publish_seq;
+  PublishVersion(core_->counters(), core_->spec(), core_->state().params, batch_id_, sync_assembler_, done,
+                 &state_);
 }
 
 bool Learner::TryActivate() {
@@ -329,7 +334,7 @@ void Learner::HandleEvent(LearnerEvent& ev) {
       now.sync = sync_;
       now.max_policy_lag = config_.learner().max_policy_lag();
       if (std::optional<service::Reject> r = assembler_->Add(std::move(ev.chunk), now); r.has_value()) {
-        CountDrop(*r);
+        state_.CountRejectLocked(*r);
       } else {
         last_chunk_ = Clock::now();
       }
@@ -356,7 +361,8 @@ absl::Status Learner::Train() {
                counters().imitation_env_steps());
   }
   step.row.SetTiming(wait_s, Seconds(t0, t1), Seconds(start_, t1), assembled_.batch.size());
-  if (absl::Status s = reporter_.OnUpdate(step.row, MakeServiceRow(assembled_, wait_s, batches_restarted_, &state_)); !s.ok()) return s;
+  const ServiceRow service = MakeServiceRow(assembled_, wait_s, batches_restarted_, &state_);
+  if (absl::Status s = reporter_.OnUpdate(step.row, service); !s.ok()) return s;
   if (core_->CheckpointDue()) {
     if (absl::Status s = WriteCheckpoint(); !s.ok()) return s;
   }
@@ -374,12 +380,8 @@ absl::Status Learner::WriteCheckpoint() {
 
 void Learner::Report() {
   reporter_.UpdateStatus(&state_, counters(), Done());
-  int alive;
-  {
-    std::lock_guard<std::mutex> lock(state_.mu);
-    alive = state_.registry.alive_count();
-  }
-  reporter_.MaybeProgress(counters(), core_->window(), steps_accepted_ + assembler_->PendingSteps(), alive);
+  reporter_.MaybeProgress(counters(), core_->window(), steps_accepted_ + assembler_->PendingSteps(),
+                          state_.AliveCount());
 }
 
 absl::Status Learner::Run() {

@@ -62,8 +62,31 @@ struct LearnerState {
     return n;
   }
 
-  // Counts a rejected message.
+  // The run's fixed facts, before the network thread starts: the config sent in Welcome, the
+  // expert (imitation), the mode and the run dir.
+  void Configure(const proto::RunConfig& run_config, const std::optional<proto::ModelWeights>& run_expert,
+                 const std::string& dir) {
+    std::lock_guard<std::mutex> lock(mu);
+    config = run_config;
+    if (run_expert.has_value()) expert = *run_expert;
+    sync = run_config.learner().max_policy_lag() == 0;
+    max_policy_lag = run_config.learner().max_policy_lag();
+    run_dir = dir;
+  }
+
+  // Counts a rejected message. REQUIRES: mu held.
   void CountReject(service::Reject r) { ++rejected[static_cast<int>(r)]; }
+
+  // The same, taking mu.
+  void CountRejectLocked(service::Reject r) {
+    std::lock_guard<std::mutex> lock(mu);
+    CountReject(r);
+  }
+  // Actors alive now, taking mu.
+  int AliveCount() {
+    std::lock_guard<std::mutex> lock(mu);
+    return registry.alive_count();
+  }
 };
 
 }  // namespace avdrl::learner
