@@ -15,7 +15,7 @@
 #include "evaluator/checkpoint_source.h"
 #include "evaluator/compare.h"
 #include "evaluator/study.h"
-#include "evaluator/explain.h"
+#include "evaluator/explain_report.h"
 #include "evaluator/metrics.h"
 
 namespace avdrl::evaluator {

@@ -12,6 +12,7 @@ avdrl_add_library(avdrl_evaluator
     curves.cc
     episode_runner.cc
     explain.cc
+    explain_report.cc
     gnuplot.cc
     html_report.cc
     intervene.cc

@@ -28,8 +28,6 @@
 
 #include "absl/status/status.h"
 #include "common/sim/observation.h"
-#include "evaluator/gnuplot.h"
-#include "evaluator/html_report.h"
 #include "evaluator/lane_change.h"
 #include "evaluator/stats.h"
 #include "proto/eval.pb.h"
@@ -162,17 +160,6 @@ class Explainer {
   std::vector<RunningCorrelation> corr_;
   std::array<int64_t, sim::kObsRows> present_count_{};
 };
-
-// Writes the analyses' CSV files and figures into `dir` (created if needed) and adds a section
-// for them to `report`, whose files are at `prefix` relative to the report. The lane changes are
-// always written; the attention analyses only when the trace has attention weights.
-absl::Status WriteExplainability(const Explainer& explainer, const std::string& dir,
-                                 FigureRenderer* renderer, HtmlReport* report,
-                                 const std::string& prefix);
-
-// Lane changes as CSV (lane_changes.csv): event, episode, seed, step, time_s, from_lane, to_lane,
-// type (the LaneChangeType number), left, censored, spatial_points.
-std::string LaneChangesCsv(const std::vector<LaneChangeEvent>& events);
 
 }  // namespace avdrl::evaluator
 

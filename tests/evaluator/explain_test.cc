@@ -1,4 +1,5 @@
 #include "evaluator/explain.h"
+#include "evaluator/explain_report.h"
 
 #include <cmath>
 #include <filesystem>

@@ -7,7 +7,7 @@
 #include "common/util/files.h"
 #include "common/util/proto_io.h"
 #include "evaluator/commands.h"
-#include "evaluator/explain.h"
+#include "evaluator/explain_report.h"
 #include "evaluator/html_report.h"
 #include "gtest/gtest.h"
 #include "tests/evaluator/synthetic_trace.h"
