@@ -277,7 +277,8 @@ if [ -d "$out/eval/attention2-s0/intervene" ]; then
 fi
 cp "$out/competence.csv" "$report/competence.csv"
 if [ -d "$out/study" ]; then
-  for f in seed_means.csv seed_stats.csv seed_differences.csv fig6_seeds.png fig6_seeds_episodes.csv \
+  for f in seed_means.csv seed_stats.csv seed_differences.csv training_return.csv training_differences.csv \
+           fig6_seeds.png fig6_seeds_episodes.csv \
            fig6_seeds_means.csv; do
     [ -f "$out/study/$f" ] && cp "$out/study/$f" "$report/figures/$f"
   done
