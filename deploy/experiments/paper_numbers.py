@@ -161,43 +161,6 @@ def causal(causal_dir):
     print()
 
 
-def seeds(out):
-    """Every model over the seeds paper.sh --seeds trained (run dirs <model>-s<seed>)."""
-    groups = []
-    for g in ['baseline', 'attention1', 'attention2', 'attention4']:
-        ms = sorted((d for d in os.listdir(out) if d.startswith(g + '-s') and d[len(g) + 2:].isdigit()),
-                    key=lambda d: int(d[len(g) + 2:]))
-        groups.append((g, ms))
-    have = [(g, [m for m in ms if os.path.exists(os.path.join(out, 'eval', m, 'summary.json'))])
-            for g, ms in groups]
-    if all(len(ms) < 2 for _, ms in have):
-        return
-    import json
-    print('## Seeds (paper.sh --seeds)\n')
-    print('| run | wall clock | mean return100 over PPO | ' + ' | '.join(name for _, name in METRICS) +
-          ' | crash rate | off-road rate |')
-    print('|---|---|---|' + '---|' * (len(METRICS) + 2))
-    for group, ms in have:
-        values = {k: [] for k, _ in METRICS}
-        for m in ms:
-            r = rows(os.path.join(out, m, 'metrics.csv'))
-            by_version = {int(x['policy_version']): x for x in r}
-            ret = [num(by_version[v]['ep_return_mean100']) for v in sorted(by_version)
-                   if by_version[v]['phase'] == '2' and not math.isnan(num(by_version[v]['ep_return_mean100']))]
-            with open(os.path.join(out, 'eval', m, 'summary.json')) as f:
-                summary = json.load(f)['metrics']
-            cells = []
-            for k, _ in METRICS:
-                values[k].append(summary[k]['mean'])
-                cells.append(f"{summary[k]['mean']:.4g}")
-            print(f"| {m} | {wall_minutes(r):.1f} min | {sum(ret) / len(ret):.1f} | " + ' | '.join(cells) +
-                  f" | {summary['crash_rate']['mean']:.2f} | {summary['offroad_rate']['mean']:.2f} |")
-        if len(ms) > 1:
-            cells = [f"{min(values[k]):.4g} - {max(values[k]):.4g}" for k, _ in METRICS]
-            print(f"| {group}: range over {len(ms)} seeds | | | " + ' | '.join(cells) + ' | | |')
-    print()
-
-
 GROUPS = ['baseline', 'attention1', 'attention2', 'attention4']
 CHECKPOINT_COLUMNS = [('ttc_below_1s_ratio', 'TTC < 1 s ratio'), ('min_ttc_s', 'minimum TTC (s)'),
                       ('mean_speed_mps', 'average speed (m/s)'), ('distance_m', 'distance travelled (m)'),
@@ -396,7 +359,6 @@ def main():
     temporal(explain)
     if os.path.exists(os.path.join(out, 'causal', 'causal_summary.csv')):
         causal(os.path.join(out, 'causal'))
-    # (The per-seed table that seeds() printed is the study's seed_means.csv and the first table.)
 
 
 if __name__ == '__main__':
