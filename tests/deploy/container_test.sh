@@ -28,7 +28,8 @@ cleanup() {
 }
 trap cleanup EXIT
 fail() { echo "FAIL: $*" >&2; for n in "${names[@]}"; do echo "--- $n" >&2; "${P[@]}" logs "$n" 2>&1 | tail -15 >&2; done; exit 1; }
-free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
+# shellcheck source=ports.sh
+. "$(dirname "$0")/ports.sh"  # free_port_block N: host ports outside the ephemeral range
 
 start=$(date +%s)
 "$SRC/deploy/k8s/make_base_image.sh" || fail "make_base_image.sh"
@@ -54,7 +55,7 @@ learner { chunk_steps: 16 heartbeat_interval_s: 0.25 heartbeat_liveness: 8 }
 EOF
 chown -R 10001:10001 "$T/keys" "$T/run"
 chmod 644 "$T/c.pbtxt"
-p1=$(free_port); p2=$(free_port); p3=$(free_port); pm=$(free_port)
+b=$(free_port_block 4) || fail "no free ports"; p1=$b; p2=$((b + 1)); p3=$((b + 2)); pm=$((b + 3))
 names+=(avdrl-test-learner-$$)
 "${RUN[@]}" -d --name "avdrl-test-learner-$$" -v "$T/run:/var/lib/avdrl/run" -v "$T/keys:/etc/avdrl/keys:ro" \
   -v "$T/c.pbtxt:/etc/avdrl/run.pbtxt:ro" "$tag" \
@@ -106,7 +107,7 @@ cp "$T/keys/actor.key" "$T/keys/learner.pub" "$K/keys/actor/"
 chown -R 0:10001 "$K/keys"
 chmod 0750 "$K"/keys/*
 chmod 0440 "$K"/keys/*/*
-q1=$(free_port); q2=$(free_port); q3=$(free_port); qm=$(free_port); ql=$(free_port)
+b=$(free_port_block 5) || fail "no free ports"; q1=$b; q2=$((b + 1)); q3=$((b + 2)); qm=$((b + 3)); ql=$((b + 4))
 printf '%s\n' \
   'sim { lanes_count: 3 vehicles_count: 15 simulation_frequency_hz: 15 policy_frequency_hz: 5 }' \
   'model { architecture: ARCH_MLP }' 'ppo { num_epochs: 2 }' \

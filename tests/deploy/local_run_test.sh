@@ -38,14 +38,10 @@ fail() {
 for b in avdrl-learner avdrl-actor avdrl-evaluator; do [ -x "$BIN/$b" ] || fail "no $BIN/$b"; done
 export AVDRL_GNUPLOT=avdrl-no-such-gnuplot  # figures stay scripts (gnuplot_test covers them)
 
-port_free() { ! timeout 2 bash -c "exec 3<>/dev/tcp/127.0.0.1/$1" 2>/dev/null; }
+# shellcheck source=ports.sh
+. "$(dirname "$0")/ports.sh"
 free_base() {  # three free consecutive ports (a random base: tests may run in parallel)
-  local b
-  for _ in $(seq 1 50); do
-    b=$((20000 + RANDOM % 30000))
-    port_free "$b" && port_free $((b + 1)) && port_free $((b + 2)) && { echo "$b"; return; }
-  done
-  fail "no free ports"
+  free_port_block 3 || fail "no free ports"
 }
 # start NAME ARGS...: the launcher in the background, in its own process group (so that SIGINT
 # reaches it, as Ctrl-C would); output in $T/NAME.out. Sets $pid.

@@ -25,7 +25,7 @@ cleanup() {
 trap cleanup EXIT
 fail() {
   echo "FAIL: $*" >&2
-  for f in "$T"/sshd-*.log "$T"/logs*/ssh.log; do [ -f "$f" ] && { echo "--- $f"; tail -20 "$f"; } >&2; done
+  for f in "$T"/sshd-*.log "$T"/logs*/ssh.log "$T"/logs*/learner.log; do [ -f "$f" ] && { echo "--- $f"; tail -20 "$f"; } >&2; done
   exit 1
 }
 free_port() { python3 - <<'EOF'
@@ -33,6 +33,8 @@ import socket
 s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1]); s.close()
 EOF
 }
+# shellcheck source=ports.sh
+. "$(dirname "$0")/ports.sh"  # free_port_block N: run.sh's four ports, outside the ephemeral range
 
 ssh-keygen -q -t ed25519 -N '' -f "$T/id" || fail "user key"
 cp "$T/id.pub" "$T/authorized_keys"
@@ -106,7 +108,7 @@ EOF
 # 1. A short run to its end.
 config 768
 timeout 180 "$SRC/deploy/hosts/run.sh" --hosts "$T/hosts" --config "$T/c.pbtxt" --run-dir "$T/run1" \
-  --keys "$T/keys" --bin "$BIN" --port-base "$(free_port)" --logs "$T/logs1" --ssh "$ssh_cmd" \
+  --keys "$T/keys" --bin "$BIN" --port-base "$(free_port_block 4)" --logs "$T/logs1" --ssh "$ssh_cmd" \
   > "$T/run1.out" 2>&1 || fail "run.sh over ssh: $(tail -20 "$T/run1.out")"
 grep -q "done after 768 PPO env steps" "$T/logs1/learner.log" || fail "the learner did not finish: $(tail "$T/logs1/learner.log")"
 grep -q "CURVE on" "$T/logs1/learner.log" || fail "the learner ran without CURVE"
@@ -127,7 +129,7 @@ done
 config 100000000
 set -m
 "$SRC/deploy/hosts/run.sh" --hosts "$T/hosts" --config "$T/c.pbtxt" --run-dir "$T/run2" --keys "$T/keys" \
-  --bin "$BIN" --port-base "$(free_port)" --logs "$T/logs2" --ssh "$ssh_cmd" > "$T/run2.out" 2>&1 &
+  --bin "$BIN" --port-base "$(free_port_block 4)" --logs "$T/logs2" --ssh "$ssh_cmd" > "$T/run2.out" 2>&1 &
 runner=$!
 set +m
 ok=0
