@@ -14,6 +14,7 @@
 #include "common/causal/causal_command.h"
 #include "common/util/files.h"
 #include "common/util/proto_io.h"
+#include "evaluator/causality_report.h"
 #include "evaluator/html_report.h"
 #include "evaluator/trace_io.h"
 #include "spdlog/spdlog.h"

@@ -22,7 +22,8 @@
 //  * A subtype with fewer samples than nodes + 2 (below which some CI test of ICD could have
 //    n - |Z| - 3 < 1) is reported as too few, not analysed.
 //
-// CausalCollector accumulates episode by episode; not thread-safe.
+// CausalCollector accumulates episode by episode; not thread-safe. The files, figures and HTML
+// section written from the results are evaluator/causality_report.h's.
 #ifndef AVDRL_EVALUATOR_CAUSALITY_H_
 #define AVDRL_EVALUATOR_CAUSALITY_H_
 
@@ -37,7 +38,6 @@
 #include "absl/status/statusor.h"
 #include "common/causal/causal_command.h"
 #include "common/sim/observation.h"
-#include "evaluator/html_report.h"
 #include "evaluator/lane_change.h"
 #include "proto/eval.pb.h"
 
@@ -163,27 +163,8 @@ SubtypeCausality AnalyzeTemporalCausality(const CausalCollector& collector, Lane
 // Spatial for the four subtypes, then temporal for the four.
 std::vector<SubtypeCausality> AnalyzeCausality(const CausalCollector& collector);
 
-// The folder of one analysis inside the output folder: "spatial_left_right_to_middle", ...
-std::string CausalFolderName(const SubtypeCausality& result);
-
-// Writes into `dir` (created if needed), per analysis, CausalFolderName()/ with samples.csv and,
-// when computed, correlation.csv (numbers only, 17 digits: `causal --corr` reads it), and when
-// kOk the library's pag.csv, pag.txt, pag.dot, tests.json, and pag.svg + pag.png rendered with
-// Graphviz `dot_program`; then causal_summary.csv and causal_edges.csv, and adds a "Causality"
-// section to `report` whose files are at `prefix` relative to the report. Missing Graphviz is a
-// warning (the figures are reported as not rendered, their .dot files stay); write failures are
-// errors.
-absl::Status WriteCausality(const CausalCollector& collector,
-                            const std::vector<SubtypeCausality>& results, const std::string& dir,
-                            const std::string& dot_program, HtmlReport* report,
-                            const std::string& prefix);
-
-// causal_summary.csv: one row per analysis: analysis, type, type_name, outcome, lane_changes,
-// samples, min_samples, nodes, excluded_slots (space-separated), edges (count), ci_tests, pag
-// (edge lines joined by "; "), message (quoted).
-std::string CausalSummaryCsv(const std::vector<SubtypeCausality>& results);
-// causal_edges.csv: one row per edge: analysis, type_name, from, edge, to ("ego", "<-o", ...).
-std::string CausalEdgesCsv(const std::vector<SubtypeCausality>& results);
+// The names of observation slots ("ego", "leader", ...), in the given order.
+std::vector<std::string> CausalSlotNames(const std::vector<int>& slots);
 // The edge lines ("ego <-o left_leader") of an analysis; empty unless kOk.
 std::vector<std::string> CausalEdgeLines(const SubtypeCausality& result);
 

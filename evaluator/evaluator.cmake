@@ -6,6 +6,7 @@ avdrl_add_library(avdrl_evaluator
   SOURCES
     causal_subcommand.cc
     causality.cc
+    causality_report.cc
     checkpoint_source.cc
     commands.cc
     compare.cc

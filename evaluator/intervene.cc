@@ -20,6 +20,7 @@
 #include "common/util/files.h"
 #include "evaluator/causal_subcommand.h"
 #include "evaluator/causality.h"
+#include "evaluator/causality_report.h"
 #include "evaluator/episode_runner.h"
 #include "evaluator/gnuplot.h"
 #include "evaluator/html_report.h"

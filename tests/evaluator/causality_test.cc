@@ -2,6 +2,7 @@
 // against a naive loop, known spatial and temporal structures recovered from synthetic traces,
 // left-out slots, too few samples, and the files and report.
 #include "evaluator/causality.h"
+#include "evaluator/causality_report.h"
 
 #include <algorithm>
 #include <cmath>
