@@ -101,12 +101,7 @@ int RunInspect(const std::string& path) {
   std::printf("checkpoint: %s (format %u)\n", path.c_str(), ckpt->format_version());
   std::printf("model: %s, %lld parameters, feature size %d", nn::DescribeArchitecture(spec).c_str(),
               static_cast<long long>(spec.parameter_count()), spec.feature_size());
-  if (spec.architecture() == proto::ARCH_EGO_ATTENTION) {
-    std::printf(", embedding hidden %d, head dim %d", spec.embedding_hidden_size(),
-                spec.feature_size() / spec.attention_heads());
-  } else {
-    std::printf(", MLP hidden %d", spec.mlp_hidden_size());
-  }
+  std::printf(", %s", nn::DescribeArchitectureSizes(spec).c_str());
   std::printf(", heads %d x %d tanh\n", spec.head_hidden_layers(), spec.head_hidden_size());
   std::printf("observation: %d x %d (presence column %d, absent below %g), action dim %d\n",
               spec.observation_rows(), spec.observation_columns(), spec.presence_column(),

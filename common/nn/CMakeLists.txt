@@ -3,6 +3,7 @@
 avdrl_add_library(avdrl_nn
   SOURCES
     adam.cc
+    architecture.cc
     dense_kernel.cc
     ego_attention.cc
     gaussian.cc

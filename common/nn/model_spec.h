@@ -44,8 +44,10 @@ const proto::TensorInfo* FindTensor(const proto::ModelSpec& spec, const std::str
 int64_t ForwardFlopsPerSample(const proto::ModelSpec& spec);
 int64_t TrainFlopsPerSample(const proto::ModelSpec& spec);
 
-// "ego-attention (2 heads)" / "MLP baseline".
+// "ego-attention (2 heads)" / "MLP baseline" (common/nn/architecture.h has every model type).
 std::string DescribeArchitecture(const proto::ModelSpec& spec);
+// The extractor's sizes: "embedding hidden 64, head dim 32" / "MLP hidden 64".
+std::string DescribeArchitectureSizes(const proto::ModelSpec& spec);
 
 }  // namespace avdrl::nn
 

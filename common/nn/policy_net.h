@@ -19,12 +19,12 @@
 #define AVDRL_COMMON_NN_POLICY_NET_H_
 
 #include <cstdint>
-#include <optional>
+#include <memory>
 #include <vector>
 
 #include "common/nn/eigen.h"
 #include "absl/status/statusor.h"
-#include "common/nn/ego_attention.h"
+#include "common/nn/architecture.h"
 #include "common/nn/layers.h"
 #include "proto/model.pb.h"
 
@@ -45,25 +45,17 @@ struct PolicyOutputs {
 // Scratch of Infer; reuse it across calls to avoid allocations.
 template <typename T>
 struct InferenceWorkspace {
-  Matrix<T> hidden, embedded, keys, values, query, heads, combined, features, ping, pong;
-  std::vector<uint8_t> present;
+  Matrix<T> features, ping, pong;
+  ExtractorSlot extractor;  // the architecture's own scratch
 };
 
 // What the training Forward keeps for Backward (and the backward's scratch).
 template <typename T>
 struct PolicyNetCache {
-  Matrix<T> x0;                  // MLP: (35 x B) observations; attention: (5 x N B) rows, slot-major
-  std::vector<uint8_t> present;  // N x B, present[j + N b]
-  MlpCache<T> extractor;         // MLP baseline
-  MlpCache<T> ego, others;       // ego-attention embeddings
-  EgoAttentionCache<T> attention;
+  ExtractorSlot extractor;  // the architecture's cache (common/nn/architecture.h)
   MlpCache<T> policy, value;
   PolicyOutputs<T> outputs;
-  Matrix<T> d_features, d_features_value, d_e0, d_eo;
-
-  // The extractor's output (D x B).
-  const Matrix<T>& features() const;
-  bool is_attention = false;
+  Matrix<T> d_features, d_features_value;
 };
 
 template <typename T>
@@ -74,8 +66,7 @@ class PolicyNet {
 
   const proto::ModelSpec& spec() const { return spec_; }
   int64_t num_params() const { return spec_.parameter_count(); }
-  bool is_attention() const { return attention_.has_value(); }
-  int attention_heads() const { return is_attention() ? spec_.attention_heads() : 0; }
+  int attention_heads() const { return spec_.attention_heads(); }
   int action_dim() const { return spec_.action_dim(); }
   int64_t log_std_offset() const { return log_std_offset_; }
 
@@ -95,8 +86,7 @@ class PolicyNet {
                 T* grad) const;
 
  private:
-  PolicyNet(proto::ModelSpec spec, std::optional<Mlp<T>> extractor, std::optional<Mlp<T>> ego,
-            std::optional<Mlp<T>> others, std::optional<EgoAttention<T>> attention, Mlp<T> policy,
+  PolicyNet(proto::ModelSpec spec, std::shared_ptr<const Extractor<T>> extractor, Mlp<T> policy,
             Mlp<T> value, int64_t log_std_offset);
 
   void InferChunk(const T* params, const T* obs, int offset, int n, InferenceWorkspace<T>* ws,
@@ -105,9 +95,7 @@ class PolicyNet {
                  InferenceWorkspace<T>* ws, Eigen::Ref<Matrix<T>> out) const;
 
   proto::ModelSpec spec_;
-  std::optional<Mlp<T>> extractor_;          // MLP baseline
-  std::optional<Mlp<T>> ego_, others_;       // ego-attention embeddings
-  std::optional<EgoAttention<T>> attention_;
+  std::shared_ptr<const Extractor<T>> extractor_;  // immutable, so copies share it
   Mlp<T> policy_;
   Mlp<T> value_;
   int64_t log_std_offset_;

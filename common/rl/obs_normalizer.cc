@@ -5,6 +5,7 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
+#include "common/nn/architecture.h"
 
 namespace avdrl::rl {
 
@@ -13,17 +14,10 @@ namespace {
 constexpr int kPresenceColumn = 0;
 constexpr float kPresenceThreshold = 0.5f;
 
-// The first layer of an architecture: a weight [in, out] and bias [out] whose input i is feature
-// (row_of(i), column_of(i)) of the observation.
-struct FirstLayer {
-  std::string prefix;
-  int first_row;  // MLP: 0 with 35 inputs (row = i / 5); embeddings: the row class, 5 inputs
-  bool all_rows;
-};
-
-std::vector<FirstLayer> FirstLayers(const proto::ModelSpec& spec) {
-  if (spec.architecture() == proto::ARCH_MLP) return {{"extractor.0", 0, true}};
-  return {{"ego_embedding.0", 0, false}, {"others_embedding.0", 1, false}};
+// The layers of an architecture that read the observation (common/nn/architecture.h).
+std::vector<nn::ObservationLayer> ObservationLayers(const proto::ModelSpec& spec) {
+  const nn::Architecture* arch = nn::FindArchitecture(spec.architecture());
+  return arch == nullptr ? std::vector<nn::ObservationLayer>{} : arch->observation_layers(spec);
 }
 
 const proto::TensorInfo* FindTensor(const proto::ModelSpec& spec, const std::string& name) {
@@ -110,7 +104,7 @@ void ObsNormalizer::Normalize(float* obs, int64_t n) const {
 void ObsNormalizer::Transform(bool fold, const proto::ModelSpec& spec, std::vector<float>* params) const {
   std::array<double, kRows * kColumns> shift, scale;
   InputTransform(&shift, &scale);
-  for (const FirstLayer& layer : FirstLayers(spec)) {
+  for (const nn::ObservationLayer& layer : ObservationLayers(spec)) {
     const proto::TensorInfo* w = FindTensor(spec, layer.prefix + ".weight");
     const proto::TensorInfo* b = FindTensor(spec, layer.prefix + ".bias");
     if (w == nullptr || b == nullptr || w->shape_size() != 2) continue;  // not a spec MakeModelSpec built

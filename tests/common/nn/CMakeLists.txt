@@ -1,6 +1,7 @@
 avdrl_add_test(avdrl_nn_test
   SOURCES
     adam_test.cc
+    architecture_test.cc
     dense_kernel_test.cc
     ego_attention_test.cc
     gaussian_test.cc
