@@ -332,6 +332,7 @@ absl::Status WriteStudy(const std::vector<StudyModel>& models, const std::option
 
   // The training return (Figure 5's claims), when the training run folders are given.
   std::string training_md;
+  HtmlTable training_table, training_diff_table;
   if (!o.runs_root.empty()) {
     std::vector<std::vector<double>> returns(models.size());
     std::string csv = "model,seed,mean_training_return\n";
@@ -349,11 +350,17 @@ absl::Status WriteStudy(const std::vector<StudyModel>& models, const std::option
     std::string dcsv = "model,other,difference,ci_low,ci_high,welch_t,welch_df,p\n";
     training_md = "\nTraining return: the mean of the last-100-episode return over each run's PPO updates "
                   "(metrics.csv), mean over seeds [95% t interval]\n\n| model | seeds | training return |\n|---|---|---|\n";
+    training_table.caption = "Training return: the mean of the last-100-episode return over each run's PPO "
+                             "updates (metrics.csv), mean over seeds [95% t interval]";
+    training_table.header = {"model", "seeds", "training return"};
     for (size_t i = 0; i < models.size(); ++i) {
       const MeanCi c = MeanConfidenceInterval(returns[i]);
-      absl::StrAppend(&training_md, "| ", models[i].name, " | ", returns[i].size(), " | ", Num(c.mean), " [",
-                      Num(c.lo), ", ", Num(c.hi), "] |\n");
+      const std::string cell = absl::StrCat(Num(c.mean), " [", Num(c.lo), ", ", Num(c.hi), "]");
+      absl::StrAppend(&training_md, "| ", models[i].name, " | ", returns[i].size(), " | ", cell, " |\n");
+      training_table.rows.push_back({models[i].name, absl::StrCat(returns[i].size()), cell});
     }
+    training_diff_table.caption = "Training return, every pair (row minus column model; Welch over seeds)";
+    training_diff_table.header = {"model", "other", "difference", "95% interval", "p"};
     training_md += "\nTraining return, every pair (row minus column model; Welch over seeds)\n\n"
                    "| model | other | difference | interval | p |\n|---|---|---|---|---|\n";
     for (size_t i = 0; i < models.size(); ++i) {
@@ -364,8 +371,11 @@ absl::Status WriteStudy(const std::vector<StudyModel>& models, const std::option
                         FormatDouble17(w.lo), ",", FormatDouble17(w.hi), ",", FormatDouble17(w.t), ",",
                         FormatDouble17(w.df), ",", FormatDouble17(w.p), "\n");
         if (i < j) continue;  // each pair once in the table
-        absl::StrAppend(&training_md, "| ", models[i].name, " | ", models[j].name, " | ", Num(w.diff), " | [",
-                        Num(w.lo), ", ", Num(w.hi), "] | ", Num(w.p, 3), " |\n");
+        const std::string interval = absl::StrCat("[", Num(w.lo), ", ", Num(w.hi), "]");
+        absl::StrAppend(&training_md, "| ", models[i].name, " | ", models[j].name, " | ", Num(w.diff), " | ",
+                        interval, " | ", Num(w.p, 3), " |\n");
+        training_diff_table.rows.push_back(
+            {models[i].name, models[j].name, Num(w.diff), interval, Num(w.p, 3)});
       }
     }
     if (absl::Status s = write("training_differences.csv", dcsv); !s.ok()) return s;
@@ -476,8 +486,18 @@ absl::Status WriteStudy(const std::vector<StudyModel>& models, const std::option
   report.Table(diff_table);
   report.Section("Figure 6 over seeds");
   report.AddFigure(figure);
-  report.Links({{"seed_means.csv", "seed_means.csv"}, {"seed_stats.csv", "seed_stats.csv"},
-                {"seed_differences.csv", "seed_differences.csv"}});
+  std::vector<std::pair<std::string, std::string>> links = {
+      {"seed_means.csv", "seed_means.csv"},
+      {"seed_stats.csv", "seed_stats.csv"},
+      {"seed_differences.csv", "seed_differences.csv"}};
+  if (!o.runs_root.empty()) {
+    report.Section("Training return over seeds");
+    report.Table(training_table);
+    report.Table(training_diff_table);
+    links.push_back({"training_return.csv", "training_return.csv"});
+    links.push_back({"training_differences.csv", "training_differences.csv"});
+  }
+  report.Links(links);
   if (absl::Status s = write("index.html", report.Render()); !s.ok()) return s;
   if (table != nullptr) *table = md + training_md;
   return absl::OkStatus();

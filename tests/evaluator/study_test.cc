@@ -206,5 +206,55 @@ TEST(StudyTest, TheTrainingReturnIsTheMeanOverPpoRowsWithTheLaterRowOfAVersion) 
   std::filesystem::remove_all(dir);
 }
 
+TEST(StudyTest, TheTrainingReturnOverSeedsIsWrittenAndShownInThePage) {
+  std::vector<RunResult> runs = {
+      FakeRun("base-s0", {5, 15}, {false, false}), FakeRun("base-s1", {20, 20}, {false, false}),
+      FakeRun("base-s2", {30, 30}, {false, false}), FakeRun("att-s0", {40, 40}, {false, false}),
+      FakeRun("att-s1", {45, 55}, {false, false}),  FakeRun("att-s2", {60, 60}, {false, false})};
+  absl::StatusOr<std::vector<StudyModel>> models = GroupBySeed(runs);
+  ASSERT_TRUE(models.ok());
+  const std::string root = ::testing::TempDir() + "/avdrl_study_runs_" + std::to_string(getpid());
+  const std::string out = root + "/study";
+  std::filesystem::remove_all(root);
+  // Training returns: base 100, 110, 120 (mean 110); att 130, 140, 150 (mean 140).
+  const std::pair<const char*, int> returns[] = {{"base-s0", 100}, {"base-s1", 110}, {"base-s2", 120},
+                                                 {"att-s0", 130},  {"att-s1", 140},  {"att-s2", 150}};
+  for (const auto& [name, r] : returns) {
+    std::filesystem::create_directories(root + "/" + name);
+    std::ofstream(root + "/" + name + "/metrics.csv")
+        << "policy_version,phase,ep_return_mean100\n1,2," << r - 5 << "\n2,2," << r + 5 << "\n";
+  }
+  StudyOptions o;
+  o.bootstrap_replicates = 200;
+  o.runs_root = root;
+  FigureRenderer renderer("/nonexistent/gnuplot");
+  std::string table;
+  ASSERT_TRUE(WriteStudy(*models, std::nullopt, out, o, &renderer, &table).ok());
+  std::ifstream csv(out + "/training_return.csv");
+  std::stringstream text;
+  text << csv.rdbuf();
+  EXPECT_EQ(text.str(),
+            "model,seed,mean_training_return\nbase,0,100\nbase,1,110\nbase,2,120\natt,0,130\natt,1,140\n"
+            "att,2,150\n");
+  const WelchResult w = WelchTest(std::vector<double>{100, 110, 120}, std::vector<double>{130, 140, 150});
+  EXPECT_DOUBLE_EQ(w.diff, 30);
+  std::ifstream page_in(out + "/index.html");
+  std::stringstream page;
+  page << page_in.rdbuf();
+  EXPECT_NE(page.str().find("Training return over seeds"), std::string::npos);
+  EXPECT_NE(page.str().find("training_differences.csv"), std::string::npos);
+  // The page's cells are the printed table's.
+  const MeanCi base = MeanConfidenceInterval(std::vector<double>{100, 110, 120});
+  EXPECT_NE(table.find("| base | 3 | 110 ["), std::string::npos) << table;
+  EXPECT_NE(page.str().find("110 ["), std::string::npos);
+  EXPECT_DOUBLE_EQ(base.mean, 110);
+  // A missing run folder is an error naming it.
+  std::filesystem::remove_all(root + "/att-s2");
+  const absl::Status s = WriteStudy(*models, std::nullopt, out, o, &renderer, &table);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(std::string(s.message()).find("att-s2"), std::string::npos) << s;
+  std::filesystem::remove_all(root);
+}
+
 }  // namespace
 }  // namespace avdrl::evaluator
