@@ -60,7 +60,10 @@ data:
       # 0.5; at 0.01 the actor's gradient shapes the features too.
       vf_coef: 0.01
       max_grad_norm: 5          # SB3: 0.5, below every minibatch's norm (3-9 at vf_coef 0.01)
-      target_kl: 0.015          # stop an update's epochs once approx_kl > 1.5 x this (SB3: off)
+      # Stop an update's epochs once approx_kl > 1.5 x this (SB3: off). The baseline's preset has
+      # 0.015; after imitation, the attention models' PPO with 0.015 left 4 of 15 runs not competent,
+      # with 0.0075 and the value weight below 2 of 15 (docs/tuning.md section 6, attention_value_kl75).
+      target_kl: 0.0075
       adam_eps: 1e-5
       # Both cores in the update (the actors wait meanwhile in synchronous mode): each minibatch's
       # gradient in two halves added in a fixed order (docs/training.md section 5). Results depend
@@ -69,11 +72,13 @@ data:
     }
 
     # The imitation stage (when train.expert_checkpoint is set): the value's squared error weighted
-    # 0.01 (at 1 it is 99.6% of the loss, and the action's error is what makes the student drive like
-    # the expert); on both cores too. (imitation.inherit_log_std, tried on the 12-model check-in, was
-    # not better: docs/tuning.md section 5.)
+    # 0.1 (at 1 it is 99.6% of the loss, and the action's error is what makes the student drive like
+    # the expert; at 0.01, the first tuned presets' value, PPO starts with a critic that has hardly
+    # learnt the expert's values: docs/tuning.md section 6); on both cores too.
+    # (imitation.inherit_log_std, tried on the 12-model check-in and with DAgger, was not better:
+    # docs/tuning.md sections 5 and 6.)
     imitation {
-      value_weight: 0.01
+      value_weight: 0.1
       num_threads: 2
     }
 
