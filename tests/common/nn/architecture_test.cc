@@ -51,9 +51,11 @@ TEST(ArchitectureTest, EveryEnumValueHasOneDefinitionNamedAsTheEnum) {
   EXPECT_EQ(defined, e->value_count() - 1);
 }
 
-TEST(ArchitectureTest, UnknownArchitectureIsAClearError) {
+TEST(ArchitectureTest, AConfigWithoutAnArchitectureIsAClearError) {
+  // ARCH_UNSPECIFIED (a config that names none) is the only value without a definition: the enum
+  // is closed, so a value outside it cannot be set or parsed.
   proto::ModelConfig c;
-  c.set_architecture(static_cast<proto::Architecture>(99));
+  c.set_architecture(proto::ARCH_UNSPECIFIED);
   absl::StatusOr<proto::ModelSpec> spec = MakeModelSpec(c);
   ASSERT_FALSE(spec.ok());
   EXPECT_EQ(spec.status().message(), "model.architecture must be ARCH_MLP or ARCH_EGO_ATTENTION");
