@@ -86,14 +86,14 @@ SHORT=(--set train.checkpoint_every_updates=2 --eval-episodes 2 --actors 2)
 # --- --help: a usage text with every flag the parsers accept ---------------------------------------
 for script in "$RUN" "$HOSTS_RUN"; do
   help=$("$script" --help) || fail "$script --help"
-  echo "$help" | grep -q '^Usage: ' || fail "$script --help has no usage line"
-  echo "$help" | grep -qE '^(set |here=|usage\(\))' && fail "$script --help prints script lines"
+  grep -q '^Usage: ' <<<"$help" || fail "$script --help has no usage line"
+  grep -qE '^(set |here=|usage\(\))' <<<"$help" && fail "$script --help prints script lines"
   for flag in $(sed -n 's/^    \(--[a-z-]*\)).*/\1/p' "$script"); do
-    echo "$help" | grep -qE -- "^  $flag( |$)" || fail "$script --help does not list $flag"
+    grep -qE -- "^  $flag( |$)" <<<"$help" || fail "$script --help does not list $flag"
   done
 done
 for flag in --eval-episodes --learner-arg --set --seed --resume --run-dir --port-base --no-eval; do
-  "$RUN" --help | grep -qE -- "^  $flag " || fail "run.sh --help does not list $flag"
+  grep -qE -- "^  $flag " <<<"$("$RUN" --help)" || fail "run.sh --help does not list $flag"
 done
 
 # --- Failed starts -----------------------------------------------------------------------------------

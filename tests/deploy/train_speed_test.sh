@@ -25,5 +25,5 @@ bad=$("$B" --bin "$BIN" --preset nope 2>&1); rc=$?
 check "unknown preset refused" "[ $rc -eq 2 ] && grep -q \"no preset 'nope'\" <<<\"\$bad\""
 bad=$("$B" --frobnicate 2>&1); rc=$?
 check "unknown flag refused" "[ $rc -eq 2 ] && grep -q \"unknown argument '--frobnicate'\" <<<\"\$bad\""
-check "--help" "\"\$B\" --help | grep -q 'deploy/bench/train_speed.sh'"
+check "--help" "grep -q 'deploy/bench/train_speed.sh' <<<\"\$(\"\$B\" --help)\""
 exit $fail

@@ -16,7 +16,7 @@ export AVDRL_GNUPLOT=avdrl-no-such-gnuplot  # figures as scripts; gnuplot_test c
 
 "$EVAL" --help > /dev/null
 for cmd in run explain compare trace-csv causal intervene render; do
-  "$EVAL" "$cmd" --help | grep -q -- "--out" || fail "$cmd --help"
+  grep -q -- "--out" <<<"$("$EVAL" "$cmd" --help)" || fail "$cmd --help"
 done
 
 "$EVAL" run --checkpoint "$T/att.pb" --episodes 4 --seed 5 --threads 2 --quiet --trace-csv \
@@ -72,7 +72,7 @@ expect_error_early() {  # message, command...
   local msg=$1; shift
   set +e; out=$("$@" 2>&1); rc=$?; set -e
   [ "$rc" -ne 0 ] || fail "expected failure: $*"
-  echo "$out" | grep -qF -- "$msg" || fail "expected '$msg' from: $* (got: $out)"
+  grep -qF -- "$msg" <<<"$out" || fail "expected '$msg' from: $* (got: $out)"
 }
 expect_error_early "no scripted policy 'mobil' (there are: idm, random)" \
   "$EVAL" run --policy mobil --episodes 1 --quiet --out "$T/x"
@@ -145,7 +145,7 @@ versions=$(tail -n +2 "$T/rundir_curve/curve.csv" | cut -d, -f1 | tr '\n' ' ')
 expect_error_early "--run-dir" "$EVAL" run --checkpoint "$T/att.pb" --run-dir "$T/rundir" --out "$T/x"
 
 # intervene: runs on the 2-head trace (its report gets the section), and names bad flags.
-"$EVAL" intervene --help | grep -q -- "--offsets-s" || fail "intervene --help lacks --offsets-s"
+grep -q -- "--offsets-s" <<<"$("$EVAL" intervene --help)" || fail "intervene --help lacks --offsets-s"
 "$EVAL" intervene --checkpoint "$T/att.pb" --trace "$T/att" --out "$T/att/intervene" --quiet \
   > "$T/intervene.txt" 2> "$T/intervene.log" || fail "intervene: $(cat "$T/intervene.log")"
 [ -s "$T/att/intervene/effects.csv" ] || fail "intervene did not write effects.csv"

@@ -57,7 +57,7 @@ grep -q "policy_version: 0" "$T/latest/run_info.pbtxt" || fail "run_info: $(cat 
 grep -q "attention-2h@v0: 2 episodes" "$T/latest.txt" || fail "summary: $(cat "$T/latest.txt")"
 
 status=$("$LEARNER" status --connect "$CONTROL" --timeout-s 5) || fail "status: $status"
-echo "$status" | grep -qx "checkpoints kept: 0" || fail "status does not list the kept checkpoint: $status"
+grep -qx "checkpoints kept: 0" <<<"$status" || fail "status does not list the kept checkpoint: $status"
 
 "$EVAL" run --checkpoint "$CONTROL@0" --timeout-s 5 --episodes 2 --quiet --out "$T/v0" > /dev/null 2>&1 \
   || fail "pull of version 0"
@@ -84,7 +84,7 @@ cmp -s "$T/v0/episodes.csv" "$T/plain_v0/episodes.csv" || fail "$PLAIN@0 and $CO
   || fail "--follow $PLAIN: $(cat "$T/plain_follow.err")"
 [ "$(wc -l < "$T/plain_follow/curve.csv")" -eq 2 ] || fail "curve.csv: $(cat "$T/plain_follow/curve.csv")"
 status=$("$LEARNER" status --connect "$PLAIN" --timeout-s 5) || fail "status --connect $PLAIN: $status"
-echo "$status" | grep -qx "version: 0" || fail "status --connect $PLAIN: $status"
+grep -qx "version: 0" <<<"$status" || fail "status --connect $PLAIN: $status"
 # Addresses that are not tcp endpoints: exit code 1 with a message naming them, never an abort.
 expect_refused() {  # WHAT ARGS...
   local what=$1 rc=0

@@ -35,7 +35,7 @@ fi
 dom=$(browse --dump-dom --virtual-time-budget=5000 "file://$page#frame=10&test") || fail "chromium: $(tail -5 "$T/chromium.log")"
 status=$(echo "$dom" | grep -o '<p id="status">[^<]*' | sed 's/.*>//')
 echo "page status: $status"
-echo "$status" | grep -q "frames $n, frame 15, errors 0, advanced 5" || fail "status: '$status'"
+grep -q "frames $n, frame 15, errors 0, advanced 5" <<<"$status" || fail "status: '$status'"
 ego=$(echo "$status" | sed -n 's/.*ego pixels \([0-9]*\).*/\1/p')
 [ "${ego:-0}" -gt 100 ] || fail "the ego is not drawn (ego pixels: '$ego')"
 

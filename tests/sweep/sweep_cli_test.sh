@@ -31,7 +31,7 @@ pruning { rung_fraction: 0.5 min_trials: 3 }
 objective { episodes: 2 seed: 1000 }
 SW
 
-"$SWEEP" --help | grep -q -- "--out" || fail "--help"
+grep -q -- "--out" <<<"$("$SWEEP" --help)" || fail "--help"
 "$SWEEP" "$T/tiny.pbtxt" --out "$T/x" --plan > "$T/plan.txt"
 [ "$(wc -l < "$T/plan.txt")" -eq 4 ] || fail "--plan: $(cat "$T/plan.txt")"
 grep -q "^c001-s1 .*--set sim.paper_reward.weight_speed=0.1 --set train.total_env_steps=2048 --seed 1$" "$T/plan.txt" \
@@ -130,7 +130,7 @@ done
 set +e
 msg=$("$SWEEP" "$T/int.pbtxt" --out "$T/int" 2>&1); rc=$?
 set -e
-[ "$rc" -eq 1 ] && echo "$msg" | grep -q "in use by another avdrl-sweep" || fail "second sweep on one folder: $rc $msg"
+[ "$rc" -eq 1 ] && grep -q "in use by another avdrl-sweep" <<<"$msg" || fail "second sweep on one folder: $rc $msg"
 kill -INT "$sp"
 for _ in $(seq 1 200); do kill -0 "$sp" 2>/dev/null || break; sleep 0.1; done
 kill -0 "$sp" 2>/dev/null && fail "the sweep did not stop within 20 s of SIGINT"
@@ -144,17 +144,17 @@ sed 's/weight_speed" values: "0.4"/weight_speed" values: "0.5"/' "$T/tiny.pbtxt"
 set +e
 msg=$("$SWEEP" "$T/other.pbtxt" --out "$out" 2>&1); rc=$?
 set -e
-[ "$rc" -eq 1 ] && echo "$msg" | grep -q "holds a different sweep" || fail "different sweep: $rc $msg"
+[ "$rc" -eq 1 ] && grep -q "holds a different sweep" <<<"$msg" || fail "different sweep: $rc $msg"
 sed 's/sim.paper_reward.weight_speed/sim.paper_reward.weight_sped/' "$T/tiny.pbtxt" > "$T/bad.pbtxt"
 set +e
 msg=$("$SWEEP" "$T/bad.pbtxt" --out "$T/bad" 2>&1); rc=$?
 set -e
-[ "$rc" -eq 1 ] && echo "$msg" | grep -q "trial c000-s0: --set 'sim.paper_reward.weight_sped=0.4': sim.paper_reward has no field 'weight_sped'" \
+[ "$rc" -eq 1 ] && grep -q "trial c000-s0: --set 'sim.paper_reward.weight_sped=0.4': sim.paper_reward has no field 'weight_sped'" <<<"$msg" \
   || fail "bad field: $rc $msg"
 [ ! -e "$T/bad" ] || fail "a bad sweep created its folder"
 echo 'parameter { feld: "x" }' > "$T/garbage.pbtxt"
 set +e
 msg=$("$SWEEP" "$T/garbage.pbtxt" --out "$T/g" 2>&1); rc=$?
 set -e
-[ "$rc" -eq 1 ] && echo "$msg" | grep -q "feld" || fail "bad sweep file: $rc $msg"
+[ "$rc" -eq 1 ] && grep -q "feld" <<<"$msg" || fail "bad sweep file: $rc $msg"
 echo "sweep_cli_test: all checks passed"

@@ -18,7 +18,7 @@ cut -d, -f"$ttc" "$T/obs.csv" | grep -qx inf || fail "the scene has no step with
 "$MODEL" forward "$T/m.pb" --obs "$T/obs.csv" --out "$T/out.csv" || fail "forward refused replay output"
 [ "$(wc -l < "$T/out.csv")" -eq "$(wc -l < "$T/obs.csv")" ] || fail "forward: one output row per observation row"
 header=$(head -1 "$T/out.csv")
-echo "$header" | grep -q "attn_h1_ego" || fail "forward: no attention columns"
+grep -q "attn_h1_ego" <<<"$header" || fail "forward: no attention columns"
 # Heads are numbered 1..H (as in the paper, trace.csv and causal --head): h1 and h2 for 2 heads.
 attn=$(echo "$header" | tr ',' '\n' | sed -n 's/^\(attn_h[0-9]*\)_.*/\1/p' | sort -u | tr '\n' ' ')
 [ "$attn" = "attn_h1 attn_h2 " ] || fail "forward: attention heads are '$attn', expected 'attn_h1 attn_h2 '"
@@ -31,5 +31,5 @@ msg=$("$MODEL" forward "$T/m.pb" --obs "$T/bad.csv" --out "$T/bad_out.csv" 2>&1)
 rc=$?
 set -e
 [ "$rc" -eq 1 ] || fail "forward on a non-finite observation: exit $rc, expected 1"
-echo "$msg" | grep -q "data row 1 column 'o3'" || fail "forward's error does not name the cell: $msg"
+grep -q "data row 1 column 'o3'" <<<"$msg" || fail "forward's error does not name the cell: $msg"
 echo "model_forward_obs_test: ok"

@@ -12,8 +12,8 @@ lp=""
 trap '[ -z "$lp" ] || kill -KILL "$lp" 2>/dev/null || true; rm -rf "$T"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
-"$TRAIN" --help | grep -q -- "--set FIELD=VALUE" || fail "avdrl-train --help has no --set"
-"$LEARNER" --help | grep -q -- "--seed N" || fail "avdrl-learner --help has no --seed"
+grep -q -- "--set FIELD=VALUE" <<<"$("$TRAIN" --help)" || fail "avdrl-train --help has no --set"
+grep -q -- "--seed N" <<<"$("$LEARNER" --help)" || fail "avdrl-learner --help has no --seed"
 
 # avdrl-train from a file and from a preset: a short run, the overrides in config.pbtxt.
 short=(--set train.num_envs=2 --set train.steps_per_env=128 --set train.total_env_steps=256)

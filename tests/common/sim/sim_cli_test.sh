@@ -10,7 +10,7 @@ T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 for cmd in replay rollout bench; do
-  "$SIM" "$cmd" --help | grep -q -- "--" || fail "$cmd --help"
+  grep -q -- "--" <<<"$("$SIM" "$cmd" --help)" || fail "$cmd --help"
 done
 "$SIM" rollout --config "$SRC/deploy/configs/paper_sim.pbtxt" --seed 3 --episodes 2 --policy idm \
   | grep '^episodes:' > "$T/sim.txt"
@@ -24,7 +24,7 @@ msg=$("$SIM" rollout --config "$T/bad.pbtxt" --seed 1 --episodes 1 --policy idm 
 rc=$?
 set -e
 [ "$rc" -eq 1 ] || fail "bad config: exit $rc"
-echo "$msg" | grep -q "no_such_field" || fail "bad config: $msg"
+grep -q "no_such_field" <<<"$msg" || fail "bad config: $msg"
 ckpt="$SRC/docs/reproduction/checkpoints/baseline-s0.pb"
 "$SIM" rollout --checkpoint "$ckpt" --seed 1000 --episodes 2 > "$T/ckpt.txt" 2> "$T/ckpt.err" \
   || fail "rollout --checkpoint: $(cat "$T/ckpt.err")"
@@ -41,6 +41,6 @@ printf 'not a checkpoint' > "$T/bad.pb"
 msg2=$("$SIM" rollout --checkpoint "$T/bad.pb" --episodes 1 2>&1)
 rc2=$?
 set -e
-[ "$rc" -ne 0 ] && echo "$msg" | grep -q "excludes" || fail "--checkpoint with --policy: exit $rc: $msg"
-[ "$rc2" -eq 1 ] && echo "$msg2" | grep -q "bad.pb" || fail "bad checkpoint: exit $rc2: $msg2"
+[ "$rc" -ne 0 ] && grep -q "excludes" <<<"$msg" || fail "--checkpoint with --policy: exit $rc: $msg"
+[ "$rc2" -eq 1 ] && grep -q "bad.pb" <<<"$msg2" || fail "bad checkpoint: exit $rc2: $msg2"
 echo "sim_cli_test: ok"
