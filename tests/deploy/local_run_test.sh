@@ -76,7 +76,7 @@ launch() {
   finish "$name" "$limit"
 }
 has() { grep -qF -- "$2" "$T/$1.out" || fail "$1: no '$2' in its output"; }
-hasnt() { ! grep '^run\.sh: ' "$T/$1.out" | grep -qF -- "$2" || fail "$1: run.sh printed '$2'"; }
+hasnt() { ! grep -qF -- "$2" <<<"$(grep '^run\.sh: ' "$T/$1.out")" || fail "$1: run.sh printed '$2'"; }
 last_line() { tail -n 1 "$T/$1.out"; }
 versions() { tail -n +2 "$1/eval/curve/curve.csv" | cut -d, -f1 | tr '\n' ' '; }
 kept() { ls "$1/checkpoints" | sed -n 's/^ckpt-0*\([0-9][0-9]*\)\.pb$/\1/p' | sort -n; }

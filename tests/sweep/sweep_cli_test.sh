@@ -107,7 +107,7 @@ for t in c001-s0 c001-s1; do
   steps=$(tail -1 "$out/trials/$t/run/metrics.csv" | cut -d, -f3)
   [ "$steps" -eq 1024 ] || fail "pruned $t trained $steps env steps, not 1024"
 done
-head -2 "$out/results.csv" | tail -1 | grep -q "^1,c000,2,0,0," || fail "c000 is not ranked first: $(cat "$out/results.csv")"
+grep -q "^1,c000,2,0,0," <<<"$(sed -n 2p "$out/results.csv")" || fail "c000 is not ranked first: $(cat "$out/results.csv")"
 grep -q "c000" "$out/index.html" || fail "index.html lacks the table"
 
 # A finished sweep run again does nothing new; --report rewrites the outputs.

@@ -14,7 +14,7 @@ printf 'model { architecture: ARCH_EGO_ATTENTION attention_heads: 2 }\n' > "$T/r
 "$MODEL" init --config "$T/run.pbtxt" --seed 1 --out "$T/m.pb"
 ttc=$(head -1 "$T/obs.csv" | tr ',' '\n' | grep -n '^ttc_s$' | cut -d: -f1)
 [ -n "$ttc" ] || fail "obs.csv has no ttc_s column"
-cut -d, -f"$ttc" "$T/obs.csv" | grep -qx inf || fail "the scene has no step with ttc_s = inf: pick another"
+grep -qx inf <<<"$(cut -d, -f"$ttc" "$T/obs.csv")" || fail "the scene has no step with ttc_s = inf: pick another"
 "$MODEL" forward "$T/m.pb" --obs "$T/obs.csv" --out "$T/out.csv" || fail "forward refused replay output"
 [ "$(wc -l < "$T/out.csv")" -eq "$(wc -l < "$T/obs.csv")" ] || fail "forward: one output row per observation row"
 header=$(head -1 "$T/out.csv")
