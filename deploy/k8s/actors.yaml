@@ -39,7 +39,7 @@ spec:
           args:
             - avdrl-actor
             - --learner=tcp://avdrl-learner-0.avdrl-learner:5557
-            - --envs=2
+            - --envs=4
             - --threads=2
             - --curve-secret-key=/etc/avdrl/keys/actor.key
             - --curve-server-key=/etc/avdrl/keys/learner.pub

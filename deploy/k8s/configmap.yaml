@@ -82,11 +82,12 @@ data:
       num_threads: 2
     }
 
-    # 8 copies x 256 steps = 2048 samples per update (SB3's n_steps with one env); the paper trains
-    # for 3M environment steps.
+    # 16 copies x 256 steps = 4096 samples per update (twice SB3's n_steps with one env: with 8
+    # copies 2 of the 15 attention model-seeds were not competent, with 16 none failed:
+    # docs/tuning.md section 6); the paper trains for 3M environment steps.
     train {
       seed: 0
-      num_envs: 8
+      num_envs: 16
       steps_per_env: 256
       total_env_steps: 3000000
       checkpoint_every_updates: 10
