@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "common/util/csv.h"
 #include "common/util/files.h"
@@ -225,8 +226,10 @@ absl::Status DrawOnce(const CurvesOptions& o, std::ostream* out) {
       const int ret = r.metrics.Column("ep_return_mean100");
       const double last_x = r.x.empty() ? kNaN : r.x.back();
       const double last_ret = r.metrics.rows.empty() || ret < 0 ? kNaN : r.metrics.rows.back()[ret];
+      // The page shows the figures to read; runs.csv keeps them exact.
       table.rows.push_back({r.name, r.dir, groups[g].label, std::to_string(r.seed), std::to_string(r.metrics.rows.size()),
-                            Num(last_x), Num(last_ret)});
+                            absl::StrFormat("%.0f", last_x),
+                            std::isfinite(last_ret) ? absl::StrFormat("%.2f", last_ret) : std::string("n/a")});
       absl::StrAppend(&runs_csv, r.name, ",", r.dir, ",", g, ",", r.seed, ",", r.metrics.rows.size(), ",", Num(last_x),
                       ",", Num(last_ret), "\n");
     }

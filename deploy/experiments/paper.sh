@@ -292,9 +292,16 @@ for s in $(seq 0 $((seeds - 1))); do
     [ -f "$d/causal_summary.csv" ] && cp "$d/causal_summary.csv" "$report/figures/causal_attention2-s$s-h${h}_summary.csv"
   done
 done
+# The report's configs name the expert as the report's own baseline checkpoint (relative to the
+# repository root when the report is inside it), so that a config can be trained again from the
+# report alone; the run dirs keep the path the run used.
+report_ref=$(cd "$report" && pwd)
+case "$report_ref" in "$here"/*) report_ref=${report_ref#"$here"/} ;; esac
 for m in "${trained[@]}"; do
   cp "$out/$m/checkpoints/latest.pb" "$report/checkpoints/$m.pb"
-  cp "$out/configs/$m.pbtxt" "$report/configs/$m.pbtxt"
+  seed=${m##*-s}
+  sed "s|^\( *expert_checkpoint: \).*\$|\1\"$report_ref/checkpoints/baseline-s$seed.pb\"|" \
+    "$out/configs/$m.pbtxt" >"$report/configs/$m.pbtxt"
 done
 python3 "$here/deploy/experiments/paper_numbers.py" --seeds "$seeds" "$out" "${models[@]}" >"$report/numbers.md"
 

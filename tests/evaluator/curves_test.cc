@@ -106,6 +106,8 @@ TEST_F(CurvesTest, WritesTheReportTheRunsAndOneFigurePerColumn) {
   std::string page((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
   EXPECT_THAT(page, HasSubstr("a0 + 1 more seed(s)"));
   EXPECT_THAT(page, HasSubstr("figures/ep_return_mean100"));
+  // The page's table rounds for reading (runs.csv above keeps every digit).
+  EXPECT_THAT(page, HasSubstr("<td>8192</td><td>104.00</td>"));
 }
 
 TEST_F(CurvesTest, ErrorsNameTheRunOrTheColumn) {
