@@ -10,7 +10,7 @@ metadata:
     app.kubernetes.io/name: avdrl
     app.kubernetes.io/component: actor
 spec:
-  replicas: 4
+  replicas: 8
   selector:
     matchLabels:
       app.kubernetes.io/name: avdrl
@@ -39,7 +39,7 @@ spec:
           args:
             - avdrl-actor
             - --learner=tcp://avdrl-learner-0.avdrl-learner:5557
-            - --envs=4
+            - --envs=2
             - --threads=2
             - --curve-secret-key=/etc/avdrl/keys/actor.key
             - --curve-server-key=/etc/avdrl/keys/learner.pub
